@@ -1,0 +1,11 @@
+# SuiteSparse CHOLMOD 5.12 (libsuitesparse-dev) has no CMake config: find it by hand.
+find_path(CHOLMOD_INCLUDE_DIR cholmod.h PATH_SUFFIXES suitesparse)
+find_library(CHOLMOD_LIBRARY cholmod)
+find_library(SUITESPARSECONFIG_LIBRARY suitesparseconfig)
+if(NOT CHOLMOD_INCLUDE_DIR OR NOT CHOLMOD_LIBRARY OR NOT SUITESPARSECONFIG_LIBRARY)
+  message(FATAL_ERROR "CHOLMOD not found: install libsuitesparse-dev (tools/install-deps)")
+endif()
+add_library(gwsim_cholmod INTERFACE)
+target_include_directories(gwsim_cholmod SYSTEM INTERFACE ${CHOLMOD_INCLUDE_DIR})
+target_link_libraries(gwsim_cholmod INTERFACE ${CHOLMOD_LIBRARY} ${SUITESPARSECONFIG_LIBRARY})
+message(STATUS "gwsim: CHOLMOD ${CHOLMOD_LIBRARY}")

@@ -1,0 +1,2 @@
+# zlib (zlib1g-dev): compressed MetaImage / NRRD / NIfTI / VTP data.
+find_package(ZLIB REQUIRED)

@@ -1,0 +1,13 @@
+# gwsim::relax — home-spring relaxation of the wire inside the vessel (CHOLMOD).
+file(GLOB GWSIM_RELAX_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
+if(GWSIM_RELAX_SOURCES)
+  add_library(gwsim_relax ${GWSIM_RELAX_SOURCES})
+  target_link_libraries(gwsim_relax PRIVATE gwsim_cholmod gwsim_warnings)
+  set(_vis PUBLIC)
+else()
+  add_library(gwsim_relax INTERFACE)
+  set(_vis INTERFACE)
+endif()
+add_library(gwsim::relax ALIAS gwsim_relax)
+target_include_directories(gwsim_relax ${_vis} ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(gwsim_relax ${_vis} gwsim::navigation)
