@@ -1,5 +1,5 @@
 # The gwsim command-line program -> build/bin/gwsim.
 file(GLOB GWSIM_APP_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 add_executable(gwsim ${GWSIM_APP_SOURCES})
-target_link_libraries(gwsim PRIVATE gwsim::segmentation gwsim::geometry gwsim::navigation gwsim::relax
+target_link_libraries(gwsim PRIVATE gwsim::segmentation gwsim::geometry gwsim::render gwsim::navigation gwsim::relax
                                     CLI11::CLI11 nlohmann_json::nlohmann_json gwsim_warnings)

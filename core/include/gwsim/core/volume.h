@@ -2,6 +2,7 @@
 // Voxel volumes in a world frame (millimetres, LPS as in DICOM/ITK).
 
 #include <Eigen/Core>
+#include <Eigen/LU>
 
 #include <array>
 #include <cmath>

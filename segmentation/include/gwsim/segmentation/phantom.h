@@ -57,7 +57,19 @@ TubeModel y_bifurcation(double trunk_length_mm, double branch_length_mm, double 
 TubeModel paper_phantom();
 
 /// A sampling grid: dims, spacing and origin (identity direction) covering `model` plus a margin.
+/// Throws InvalidInputError ("spacing_mm") for a non-positive spacing or a grid over 2^31 voxels.
 Volume<float> grid_for(const TubeModel& model, double spacing_mm, double margin_mm = 4.0);
+
+/// A grid of exactly `dims` voxels covering `model` plus a margin (identity direction; the
+/// spacing per axis is the covered extent / (dims - 1), so it may be anisotropic). For
+/// benchmark-sized phantoms, e.g. {512, 512, 400}. Throws InvalidInputError ("dims").
+Volume<float> grid_with_dims(const TubeModel& model, const Index3& dims, double margin_mm = 4.0);
+
+/// Signed distance (mm) of every voxel centre of `grid` to the model's wall, computed only in
+/// a band: values are exact where they are below `band_mm` and clamped to `band_mm` elsewhere
+/// (far from the vessel). Multithreaded, per-segment culling: a 512^2 x 400 grid takes seconds.
+template <class T>
+Volume<float> signed_distance_volume(const TubeModel& model, const Volume<T>& grid, double band_mm);
 
 /// Ground-truth mask: voxel centres with signed_distance < 0. Same grid as `grid`.
 template <class T>
@@ -71,7 +83,15 @@ struct CtPhantomOptions {
   double noise_sigma_hu = 25.0;   ///< Gaussian noise
   std::uint64_t noise_seed = 1;   ///< deterministic noise
   bool add_bone = true;           ///< a bright bone-like slab away from the vessel (distractor)
+  double bone_hu = 800.0;         ///< bone slab intensity (brighter than the lumen)
+  double bone_clearance_mm = 5.0; ///< the slab keeps at least this distance from the wall
 };
+
+/// The bone slab synthesize_ct adds (when add_bone): voxels of `grid` inside a bar in the
+/// grid's corner (first 40% of x, last 22% of y, middle 20% of z) that are at least
+/// bone_clearance_mm outside the wall. Exposed so tests can check a segmentation rejects it.
+template <class T>
+Mask bone_mask(const TubeModel& model, const Volume<T>& grid, const CtPhantomOptions& options = {});
 
 /// A synthetic CT volume of the model on `grid`: smooth lumen/tissue transition, noise.
 ImageVolume synthesize_ct(const TubeModel& model, const Volume<float>& grid, const CtPhantomOptions& options = {});
@@ -84,7 +104,13 @@ struct Phantom {
   Centerline centerline;  ///< analytic axis
 };
 
+/// `model` sampled on `grid` (use grid_for / grid_with_dims) and turned into CT.
+Phantom make_phantom(const TubeModel& model, const Volume<float>& grid, const CtPhantomOptions& options = {});
+
 /// paper_phantom() sampled at `spacing_mm` and turned into CT.
 Phantom make_paper_phantom(double spacing_mm = 0.5, const CtPhantomOptions& options = {});
+
+/// paper_phantom() on a grid of exactly `dims` voxels (e.g. {512, 512, 400} for benchmarks).
+Phantom make_paper_phantom(const Index3& dims, const CtPhantomOptions& options = {});
 
 }  // namespace gwsim::segmentation
