@@ -3,7 +3,7 @@
 file(GLOB GWSIM_NAV_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
 if(GWSIM_NAV_SOURCES)
   add_library(gwsim_navigation ${GWSIM_NAV_SOURCES})
-  target_link_libraries(gwsim_navigation PRIVATE gwsim_warnings)
+  target_link_libraries(gwsim_navigation PRIVATE nlohmann_json::nlohmann_json gwsim_warnings)
   set(_vis PUBLIC)
 else()
   add_library(gwsim_navigation INTERFACE)

@@ -207,12 +207,23 @@ void require_positive(double v, const char* field) {
 }  // namespace
 
 double TubeModel::signed_distance(const Eigen::Vector3d& p_mm) const {
-  const std::vector<Piece> pieces = pieces_of(*this);
+  // No allocation per query: callers probe points one by one in loops.
   double best = std::numeric_limits<double>::infinity();
-  for (const Piece& pc : pieces) {
-    // The box distance minus the largest radius bounds the piece's distance from below.
-    if (box_distance(p_mm, pc.lo, pc.hi) - 2.0 * pc.r_max >= best) continue;
-    best = std::min(best, pc.distance(p_mm));
+  for (const auto& br : branches) {
+    const std::size_t n = std::min(br.axis_mm.size(), br.radius_mm.size());
+    if (n == 1) best = std::min(best, (p_mm - br.axis_mm[0]).norm() - br.radius_mm[0]);
+    for (std::size_t i = 0; i + 1 < n; ++i) {
+      const Eigen::Vector3d& a = br.axis_mm[i];
+      const Eigen::Vector3d& b = br.axis_mm[i + 1];
+      const double ra = br.radius_mm[i], rb = br.radius_mm[i + 1];
+      // Distance to the axis segment's box minus the larger radius bounds it from below.
+      const Eigen::Vector3d lo = a.cwiseMin(b), hi = a.cwiseMax(b);
+      if (box_distance(p_mm, lo, hi) - std::max(ra, rb) >= best) continue;
+      const Eigen::Vector3d ab = b - a, ap = p_mm - a;
+      const double len2 = ab.squaredNorm();
+      const double t = len2 > 0.0 ? std::clamp(ap.dot(ab) / len2, 0.0, 1.0) : 0.0;
+      best = std::min(best, (ap - t * ab).norm() - (ra + t * (rb - ra)));
+    }
   }
   return best;
 }

@@ -9,6 +9,12 @@
 //           Headless through EGL + Mesa (OpenGL 4.5 core). Conservative by construction.
 //  - "cpu": an exact test of the segment's cylinder (radius r, flat caps) against the triangles
 //           through a bounding-volume hierarchy, with the paper's bounding-sphere prefilter.
+//
+// Semantics (both backends): the segment's volume is the closed cylinder of radius r between the
+// two cap planes through start and end (flat caps, not a capsule), so the GL prism (side 2r,
+// near plane at start, far plane at end) contains it: GL hits are a superset of CPU hits.
+// A triangle collides when some point of it lies strictly within distance r of the axis, between
+// the cap planes. Touching at exactly r is not a collision.
 
 #include <gwsim/core/mesh.h>
 
@@ -30,7 +36,23 @@ struct SegmentVolume {
   double radius_mm = 0.5;
 };
 
+/// Smallest distance (mm) from the axis of the segment [start, end] to the part of triangle abc
+/// between the two cap planes (planes through start and end, normal to the axis); +infinity when
+/// no part of the triangle lies between them. The cylinder of radius r collides with the
+/// triangle iff the result is < r. Exact up to rounding (clips the triangle to the slab, then
+/// takes the 2-D distance from the axis to the projected convex polygon).
+/// Precondition: start != end (a zero-length segment returns +infinity).
+double cylinder_axis_triangle_distance_mm(const Eigen::Vector3d& start, const Eigen::Vector3d& end,
+                                          const Eigen::Vector3d& a, const Eigen::Vector3d& b,
+                                          const Eigen::Vector3d& c);
+
+/// Reference answer: tests every triangle of `mesh` (no acceleration). For tests and checks.
+bool collides_brute_force(const TriangleMesh& mesh, const SegmentVolume& segment);
+
 enum class CollisionBackend { Cpu, Gl };
+/// "cpu" / "gl"; parse_collision_backend throws InvalidInputError("backend", ...) otherwise.
+std::string to_string(CollisionBackend backend);
+CollisionBackend parse_collision_backend(const std::string& name);
 
 /// Thrown by make_collision_detector(Gl) when no EGL display / GL 4.5 context can be had.
 class GlUnavailableError : public std::runtime_error {
@@ -60,8 +82,10 @@ struct GlCollisionOptions {
   int max_batch = 256;            ///< segments per submission
 };
 
-/// Builds a detector for `mesh`. Throws GlUnavailableError for Gl when EGL/GL cannot be opened,
-/// InvalidInputError for an empty mesh.
+/// Builds a detector for `mesh`. Throws GlUnavailableError for Gl when EGL/GL cannot be opened
+/// (or the GL backend is not compiled in), InvalidInputError for an empty mesh, an out-of-range
+/// face index or non-finite vertices. The CPU detector builds its BVH here (once); collides()
+/// throws InvalidInputError for a zero-length or non-finite segment or a radius <= 0.
 std::unique_ptr<CollisionDetector> make_collision_detector(CollisionBackend backend, const TriangleMesh& mesh,
                                                            const GlCollisionOptions& gl_options = {});
 
