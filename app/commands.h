@@ -22,5 +22,6 @@ void add_surface_command(CLI::App& app, CommandSlot& slot);
 void add_centerline_command(CLI::App& app, CommandSlot& slot);
 void add_pipeline_command(CLI::App& app, CommandSlot& slot);
 void add_demo_command(CLI::App& app, CommandSlot& slot);
+void add_navigate_command(CLI::App& app, CommandSlot& slot);
 
 }  // namespace gwsim::app

@@ -28,6 +28,7 @@ int main(int argc, char** argv) {
   app::add_surface_command(app, slot);
   app::add_centerline_command(app, slot);
   app::add_pipeline_command(app, slot);
+  app::add_navigate_command(app, slot);
   app::add_demo_command(app, slot);
 
   try {

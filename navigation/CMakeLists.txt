@@ -4,6 +4,8 @@ file(GLOB GWSIM_NAV_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.
 if(GWSIM_NAV_SOURCES)
   add_library(gwsim_navigation ${GWSIM_NAV_SOURCES})
   target_link_libraries(gwsim_navigation PRIVATE nlohmann_json::nlohmann_json gwsim_warnings)
+  # The GL collision backend (src/gl_collision.cpp) calls OpenGL directly in gwsim::render's context.
+  target_link_libraries(gwsim_navigation PRIVATE gwsim_egl)
   set(_vis PUBLIC)
 else()
   add_library(gwsim_navigation INTERFACE)

@@ -9,6 +9,8 @@
 
 #include <gwsim/core/error.h>
 
+#include <Eigen/Geometry>
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -272,6 +274,46 @@ void smooth_polyline(std::vector<Eigen::Vector3d>& pts, int iterations, double w
   }
 }
 
+// Moves each interior point, within the plane normal to the branch, to the local maximum of
+// the wall distance (the centre of the largest inscribed sphere there): the MCF skeleton is
+// only approximately medial. Pattern search with shrinking steps; displacement bounded by
+// half the starting radius so a point cannot jump into a neighbouring lobe.
+void recenter_polyline(std::vector<Eigen::Vector3d>& pts, const SurfaceDistance& wall) {
+  if (pts.size() < 3) return;
+  std::vector<Eigen::Vector3d> out = pts;
+  for (std::size_t i = 1; i + 1 < pts.size(); ++i) {
+    const Eigen::Vector3d t = pts[i + 1] - pts[i - 1];
+    if (t.norm() < 1e-12) continue;
+    const Eigen::Vector3d tn = t.normalized();
+    Eigen::Vector3d u = tn.unitOrthogonal();
+    Eigen::Vector3d v = tn.cross(u);
+    const Eigen::Vector3d start = pts[i];
+    Eigen::Vector3d p = start;
+    double best = wall.distance_mm(p);
+    const double limit = 0.5 * best;
+    double h = 0.25 * best;
+    const Eigen::Vector3d dirs[8] = {u, -u, v, -v, (u + v).normalized(), (u - v).normalized(), (-u + v).normalized(),
+                                     (-u - v).normalized()};
+    for (int it = 0; it < 60 && h > 0.01; ++it) {
+      bool moved = false;
+      for (const auto& d : dirs) {
+        const Eigen::Vector3d q = p + h * d;
+        if ((q - start).norm() > limit) continue;
+        const double dq = wall.distance_mm(q);
+        if (dq > best + 1e-9) {
+          best = dq;
+          p = q;
+          moved = true;
+          break;
+        }
+      }
+      if (!moved) h *= 0.5;
+    }
+    out[i] = p;
+  }
+  pts = std::move(out);
+}
+
 // Prolongs a terminal end along the direction of the branch's last stretch to the surface.
 double extend_end(std::vector<Eigen::Vector3d>& pts, bool at_back, double radius, double step,
                   const SurfaceDistance& closed_wall) {
@@ -340,6 +382,7 @@ Centerline centerline_from_surface(const TriangleMesh& surface, const Centerline
     br.pts = resample_polyline(br.pts, std::min(options.step_mm, 0.5 * std::max(Graph::length(br.pts), 1e-9)));
     br.pts.front() = g.nodes[br.a].p;
     br.pts.back() = g.nodes[br.b].p;
+    if (options.recenter) recenter_polyline(br.pts, wall);
     smooth_polyline(br.pts, options.smoothing_iterations, options.smoothing_weight);
   }
   if (options.extend_ends) {

@@ -4,6 +4,8 @@
 
 #include <gwsim/core/error.h>
 
+#include <Eigen/Geometry>
+
 #include <algorithm>
 #include <cmath>
 #include <cstdint>

@@ -1,6 +1,8 @@
 // STL: binary (80-byte header, uint32 count, 50 bytes per triangle) and ASCII.
 #include "io_detail.h"
 
+#include <Eigen/Geometry>
+
 #include <algorithm>
 #include <cctype>
 #include <cstdio>

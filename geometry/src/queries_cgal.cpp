@@ -7,6 +7,8 @@
 
 #include <gwsim/core/error.h>
 
+#include <Eigen/Geometry>
+
 #include <CGAL/AABB_segment_primitive.h>
 #include <CGAL/AABB_traits.h>
 #include <CGAL/AABB_tree.h>

@@ -7,6 +7,7 @@
 #include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
 #include <CGAL/Mean_curvature_flow_skeletonization.h>
 #include <CGAL/Polygon_mesh_processing/triangulate_hole.h>
+#include <CGAL/Random.h>
 #include <CGAL/Surface_mesh.h>
 
 #include <unordered_set>
@@ -80,6 +81,9 @@ TriangleMesh close_holes(const TriangleMesh& mesh, std::size_t max_hole_edges, s
 RawSkeleton mcf_skeleton(const TriangleMesh& closed_mesh, const McfParams& params) {
   using Skeletonization = CGAL::Mean_curvature_flow_skeletonization<SurfaceMesh>;
   SurfaceMesh sm = to_surface_mesh(closed_mesh, "surface");
+  // The skeletonisation draws from CGAL's global generator (spatial sorting): reseed it so the
+  // result does not depend on what ran before in the process.
+  CGAL::get_default_random() = CGAL::Random(1);
   Skeletonization mcs(sm);
   mcs.set_quality_speed_tradeoff(params.quality_speed_tradeoff);
   mcs.set_medially_centered_speed_tradeoff(params.medially_centered_speed_tradeoff);

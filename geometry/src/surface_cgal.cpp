@@ -96,6 +96,7 @@ TriangleMesh mesh_iso_surface(const FloatGrid& grid, const std::vector<IsoSeed>&
   CGAL::Image_3 image(raw);  // owns raw
 
   CGAL::Random rng(static_cast<unsigned int>(params.seed));
+  CGAL::get_default_random() = CGAL::Random(static_cast<unsigned int>(params.seed));  // spatial sorting
   namespace p = CGAL::parameters;
   Domain domain = Domain::create_gray_image_mesh_domain(image, p::iso_value = params.iso_value,
                                                         p::value_outside = 0.0f, p::p_rng = &rng);

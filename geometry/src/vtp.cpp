@@ -118,6 +118,8 @@ struct FileContext {
   bool big_endian = false;
   bool header64 = false;
   bool zlib = false;
+  bool inflated = false;  // some array was actually zlib-compressed
+  std::string unsupported_compressor;  // only an error once a compressed array is decoded
   std::string_view appended;  // after the '_' marker
   bool appended_base64 = false;
   bool has_appended = false;
@@ -135,10 +137,13 @@ std::uint64_t read_header_word(ByteStream& in, const FileContext& ctx, const std
 }
 
 /// The decoded bytes of a binary/appended array, exactly `expected` long.
-std::vector<std::uint8_t> read_binary_payload(ByteStream& in, const FileContext& ctx, std::uint64_t expected,
+std::vector<std::uint8_t> read_binary_payload(ByteStream& in, FileContext& ctx, std::uint64_t expected,
                                               const std::string& what) {
   const fs::path& path = ctx.path;
   const std::uint64_t word = ctx.header64 ? 8 : 4;
+  if (!ctx.unsupported_compressor.empty())
+    fail(path, what + " is compressed with unsupported '" + ctx.unsupported_compressor +
+                   "' (only vtkZLibDataCompressor is supported)");
   if (!ctx.zlib) {
     const std::uint64_t nbytes = read_header_word(in, ctx, what);
     if (nbytes != expected)
@@ -149,6 +154,7 @@ std::vector<std::uint8_t> read_binary_payload(ByteStream& in, const FileContext&
     in.read(out.data(), out.size(), what);
     return out;
   }
+  ctx.inflated = true;
   const std::uint64_t nblocks = read_header_word(in, ctx, what);
   const std::uint64_t block_size = read_header_word(in, ctx, what);
   const std::uint64_t last_size = read_header_word(in, ctx, what);
@@ -326,7 +332,7 @@ VtpPolyData read_vtp(const fs::path& path, const std::vector<std::uint8_t>& byte
   else if (header_type != "UInt32") fail(path, "unsupported header_type '" + header_type + "'");
   const std::string compressor = root.attribute("compressor").as_string("");
   if (compressor == "vtkZLibDataCompressor") ctx.zlib = true;
-  else if (!compressor.empty()) fail(path, "unsupported compressor '" + compressor + "' (only vtkZLibDataCompressor)");
+  else if (!compressor.empty()) ctx.unsupported_compressor = compressor;
   if (ctx.has_appended) {
     const pugi::xml_node ad = root.child("AppendedData");
     const std::string enc = ad.attribute("encoding").as_string("raw");
@@ -386,7 +392,7 @@ VtpPolyData read_vtp(const fs::path& path, const std::vector<std::uint8_t>& byte
     return a.values.size() != out.points.size() * static_cast<std::size_t>(a.components);
   });
   out.variant = ctx.formats_seen.empty() ? "empty" : ctx.formats_seen.substr(1);
-  if (ctx.zlib) out.variant += "+zlib";
+  if (ctx.inflated) out.variant += "+zlib";
   return out;
 }
 

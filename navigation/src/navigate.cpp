@@ -190,6 +190,7 @@ struct Navigator::Impl {
   }
 
   // The guide direction for tie-breaks at segment n (see navigate.h).
+  const SegmentFrame& prev_frame_of(int n) const { return frames[n - 1]; }
   Eigen::Vector3d guide_direction(const Guidewire& w, int n) const {
     const Eigen::Vector3d& c = p[n];
     const Eigen::Vector3d prev = frames[n - 1].col(2);
@@ -206,13 +207,17 @@ struct Navigator::Impl {
         }
       }
     }
-    // Follow the tip: the distal wire shows where the wire is heading.
+    // Body segment: follow the tip (the distal wire shows where the wire is heading).
     const int last = w.segment_count();
     if (n + 1 < last) {
       const Eigen::Vector3d to_tip = p[last] - c;
       if (to_tip.norm() > 1e-9) return to_tip.normalized();
     }
-    return frames[n].col(2);
+    // Tip segment: continue the previous joint's deformation (same bending plane and curvature),
+    // which keeps a wire in a planar bend planar instead of escaping sideways.
+    const Eigen::Vector2d carry = rest_angle(w, n) + (n >= 2 ? Eigen::Vector2d(w.joint_angles_rad[n - 1] - rest_angle(w, n - 1))
+                                                             : Eigen::Vector2d::Zero());
+    return rotation_of(prev_frame_of(n), carry) * prev;
   }
 
   Search search(const Guidewire& w, int n) {
@@ -471,10 +476,12 @@ struct Navigator::Impl {
       if (s <= 0) return Eigen::Vector2d::Zero();
       const double x = (s - sigma[0]) / l;
       const int i = static_cast<int>(std::floor(x));
-      if (i >= n - 1) return dev[n - 1];
       if (i < 0) return Eigen::Vector2d::Zero();
       const double t = x - i;
-      return (1 - t) * dev[i] + t * dev[i + 1];
+      if (i >= n) return Eigen::Vector2d::Zero();
+      // The tip is a free end (no bending moment): the deformation falls to 0 there.
+      const Eigen::Vector2d next_dev = i + 1 < n ? dev[i + 1] : Eigen::Vector2d::Zero();
+      return (1 - t) * dev[i] + t * next_dev;
     };
     std::vector<Eigen::Vector2d> next(n, Eigen::Vector2d::Zero());
     for (int i = 1; i < n; ++i) next[i] = field(sigma[i] + delta);

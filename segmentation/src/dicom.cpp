@@ -6,6 +6,7 @@
 
 #include <gwsim/core/error.h>
 
+#include <Eigen/Geometry>
 #include <gdcmAttribute.h>
 #include <gdcmDataElement.h>
 #include <gdcmImage.h>
@@ -16,6 +17,7 @@
 #include <gdcmPhotometricInterpretation.h>
 #include <gdcmPixelFormat.h>
 #include <gdcmReader.h>
+#include <gdcmTrace.h>
 #include <gdcmTransferSyntax.h>
 #include <gdcmUIDGenerator.h>
 
@@ -88,9 +90,174 @@ struct SliceHeader {
   double along_normal = 0.0;
 };
 
+std::uint16_t u16(const std::vector<std::uint8_t>& b, std::size_t at) {
+  return static_cast<std::uint16_t>(b[at] | (b[at + 1] << 8));
+}
+std::uint32_t u32(const std::vector<std::uint8_t>& b, std::size_t at) {
+  return static_cast<std::uint32_t>(b[at]) | (static_cast<std::uint32_t>(b[at + 1]) << 8) |
+         (static_cast<std::uint32_t>(b[at + 2]) << 16) | (static_cast<std::uint32_t>(b[at + 3]) << 24);
+}
+
+/// Walks the element structure of a Part-10 file (little-endian explicit or implicit VR) up to
+/// the top-level pixel data, checking that every length stays inside the file. The system GDCM
+/// is built with assertions and aborts on some truncated files, so GDCM only sees files that
+/// pass this walk.
+void check_dicom_structure(const std::vector<std::uint8_t>& b, const std::string& source) {
+  constexpr std::uint32_t kUndefined = 0xffffffffu;
+  const std::size_t size = b.size();
+  const auto truncated = [&](const std::string& what) {
+    return InvalidInputError(source, "truncated or corrupt DICOM file: " + what);
+  };
+  const auto tag_name = [](std::uint16_t g, std::uint16_t e) {
+    char buf[16];
+    std::snprintf(buf, sizeof(buf), "(%04x,%04x)", g, e);
+    return std::string(buf);
+  };
+  const auto long_vr = [](char a, char c) {
+    static const char* kLong[] = {"OB", "OD", "OF", "OL", "OV", "OW", "SQ", "UC", "UN", "UR", "UT", "SV", "UV"};
+    for (const char* v : kLong)
+      if (v[0] == a && v[1] == c) return true;
+    return false;
+  };
+  static const char* kVrs[] = {"AE", "AS", "AT", "CS", "DA", "DS", "DT", "FD", "FL", "IS", "LO", "LT", "OB",
+                               "OD", "OF", "OL", "OV", "OW", "PN", "SH", "SL", "SQ", "SS", "ST", "SV", "TM",
+                               "UC", "UI", "UL", "UN", "UR", "US", "UT", "UV"};
+  const auto known_vr = [&](char a, char c) {
+    for (const char* v : kVrs)
+      if (v[0] == a && v[1] == c) return true;
+    return false;
+  };
+  // The VR each file-meta element must have (GDCM asserts on some mismatches).
+  const auto meta_vr = [](std::uint16_t e) -> const char* {
+    switch (e) {
+      case 0x0000: return "UL";
+      case 0x0001: case 0x0102: return "OB";
+      case 0x0002: case 0x0003: case 0x0010: case 0x0012: case 0x0100: return "UI";
+      case 0x0013: return "SH";
+      case 0x0016: case 0x0017: case 0x0018: return "AE";
+      default: return nullptr;
+    }
+  };
+  std::size_t pos = 132;
+  std::string transfer_syntax;
+  int previous_meta = -1;
+  // File meta information: always explicit VR little endian.
+  while (pos + 8 <= size && u16(b, pos) == 0x0002) {
+    const std::uint16_t e = u16(b, pos + 2);
+    const char v0 = static_cast<char>(b[pos + 4]), v1 = static_cast<char>(b[pos + 5]);
+    const char* expected_vr = meta_vr(e);
+    if (!expected_vr || expected_vr[0] != v0 || expected_vr[1] != v1 || static_cast<int>(e) <= previous_meta)
+      throw truncated("malformed file meta element " + tag_name(2, e));
+    previous_meta = e;
+    std::size_t header = 8;
+    std::uint32_t len = u16(b, pos + 6);
+    if (long_vr(v0, v1)) {
+      if (pos + 12 > size) throw truncated("file meta information");
+      header = 12;
+      len = u32(b, pos + 8);
+    }
+    if (len == kUndefined || pos + header + len > size) throw truncated("file meta element " + tag_name(2, e));
+    if (v0 == 'U' && v1 == 'I') {
+      for (std::size_t k = 0; k < len; ++k) {
+        const unsigned char c = b[pos + header + k];
+        if (!((c >= '0' && c <= '9') || c == '.' || (c == 0 && k + 1 == len)))
+          throw truncated("malformed UID in file meta element " + tag_name(2, e));
+      }
+    }
+    if (e == 0x0010) {
+      transfer_syntax.assign(reinterpret_cast<const char*>(b.data() + pos + header), len);
+      while (!transfer_syntax.empty() && (transfer_syntax.back() == '\0' || transfer_syntax.back() == ' '))
+        transfer_syntax.pop_back();
+    }
+    pos += header + len;
+  }
+  if (transfer_syntax.empty()) throw truncated("no transfer syntax in the file meta information");
+  if (transfer_syntax == "1.2.840.10008.1.2.2" || transfer_syntax == "1.2.840.10008.1.2.1.99")
+    throw InvalidInputError(source, "transfer syntax " + transfer_syntax + " (big endian / deflated) is not supported");
+  const bool explicit_vr = transfer_syntax != "1.2.840.10008.1.2";
+
+  struct Frame {
+    std::size_t end;
+    bool undefined;
+  };
+  std::vector<Frame> stack;
+  while (true) {
+    while (!stack.empty() && !stack.back().undefined && pos >= stack.back().end) {
+      if (pos > stack.back().end) throw truncated("a sequence overruns its length");
+      stack.pop_back();
+    }
+    if (pos == size) {
+      if (!stack.empty()) throw truncated("a sequence is not closed");
+      throw InvalidInputError(source, "no pixel data (not an image)");
+    }
+    if (pos + 8 > size) throw truncated("partial element header at byte " + std::to_string(pos));
+    const std::uint16_t g = u16(b, pos), e = u16(b, pos + 2);
+    if (g == 0xfffe) {
+      const std::uint32_t len = u32(b, pos + 4);
+      pos += 8;
+      if (e == 0xe0dd) {
+        if (stack.empty() || !stack.back().undefined) throw truncated("unexpected sequence delimiter");
+        stack.pop_back();
+      } else if (e == 0xe000) {
+        if (len != kUndefined && pos + len > size) throw truncated("a sequence item runs past the end");
+      } else if (e != 0xe00d) {
+        throw truncated("bad item tag " + tag_name(g, e));
+      }
+      continue;
+    }
+    std::size_t header = 8;
+    std::uint32_t len;
+    bool sequence = false;
+    if (explicit_vr) {
+      const char v0 = static_cast<char>(b[pos + 4]), v1 = static_cast<char>(b[pos + 5]);
+      if (!known_vr(v0, v1)) throw truncated("bad VR at element " + tag_name(g, e));
+      if (long_vr(v0, v1)) {
+        if (pos + 12 > size) throw truncated("partial element header " + tag_name(g, e));
+        header = 12;
+        len = u32(b, pos + 8);
+      } else {
+        len = u16(b, pos + 6);
+      }
+      sequence = (v0 == 'S' && v1 == 'Q') || (v0 == 'U' && v1 == 'N' && len == kUndefined);
+    } else {
+      len = u32(b, pos + 4);
+      sequence = len == kUndefined;
+    }
+    pos += header;
+    if (g == 0x7fe0 && e == 0x0010 && stack.empty()) {
+      if (len == kUndefined) {
+        // Encapsulated (compressed) frames: items until the sequence delimiter.
+        while (true) {
+          if (pos + 8 > size) throw truncated("encapsulated pixel data");
+          const std::uint16_t ig = u16(b, pos), ie = u16(b, pos + 2);
+          const std::uint32_t ilen = u32(b, pos + 4);
+          pos += 8;
+          if (ig == 0xfffe && ie == 0xe0dd) return;
+          if (ig != 0xfffe || ie != 0xe000 || ilen == kUndefined || pos + ilen > size)
+            throw truncated("encapsulated pixel data");
+          pos += ilen;
+        }
+      }
+      if (pos + len > size)
+        throw InvalidInputError(source, "truncated: pixel data needs " + std::to_string(len) + " bytes, " +
+                                            std::to_string(size - pos) + " present");
+      return;
+    }
+    if (sequence) {
+      stack.push_back({len == kUndefined ? 0 : pos + len, len == kUndefined});
+      if (len != kUndefined && pos + len > size) throw truncated("sequence " + tag_name(g, e) + " runs past the end");
+      continue;
+    }
+    if (len == kUndefined) throw truncated("undefined length on element " + tag_name(g, e));
+    if (pos + len > size) throw truncated("element " + tag_name(g, e) + " runs past the end of the file");
+    pos += len;
+  }
+}
+
 /// Parses one slice's header (stops before the pixel data). nullopt for a DICOMDIR.
-std::optional<SliceHeader> read_slice_header(const fs::path& file) {
+std::optional<SliceHeader> read_slice_header(const fs::path& file, const ReadLimits& limits) {
   const std::string source = file.string();
+  check_dicom_structure(read_file_bytes(file, limits.max_bytes), source);
   gdcm::Reader reader;
   reader.SetFileName(source.c_str());
   if (!reader.ReadUpToTag(gdcm::Tag(0x7fe0, 0x0010)))
@@ -121,19 +288,43 @@ std::optional<SliceHeader> read_slice_header(const fs::path& file) {
   if (!(h.row_spacing > 0.0) || !(h.column_spacing > 0.0))
     throw InvalidInputError(source, "PixelSpacing must be positive");
 
-  const std::vector<unsigned int> dims = gdcm::ImageHelper::GetDimensionsValue(f);
-  if (dims.size() < 2) throw InvalidInputError(source, "no Rows/Columns");
-  h.columns = dims[0];
-  h.rows = dims[1];
-  h.frames = dims.size() > 2 ? dims[2] : 1;
+  // Image pixel module, checked here: GDCM asserts (aborts) on some inconsistent values.
+  const auto us = [&](std::uint16_t element, const char* name) -> unsigned {
+    const gdcm::Tag tag(0x0028, element);
+    const gdcm::ByteValue* bv = ds.FindDataElement(tag) ? ds.GetDataElement(tag).GetByteValue() : nullptr;
+    if (!bv || bv->GetLength() != 2)
+      throw InvalidInputError(source, std::string("missing or malformed ") + name + " (0028," + [&] {
+        char buf[8];
+        std::snprintf(buf, sizeof(buf), "%04x", element);
+        return std::string(buf);
+      }() + ")");
+    const auto* p = reinterpret_cast<const unsigned char*>(bv->GetPointer());
+    return static_cast<unsigned>(p[0] | (p[1] << 8));
+  };
+  h.rows = us(0x0010, "Rows");
+  h.columns = us(0x0011, "Columns");
   if (h.rows == 0 || h.columns == 0) throw InvalidInputError(source, "Rows or Columns is 0");
+  if (const auto frames = tag_string(ds, 0x0028, 0x0008)) {
+    std::int64_t nf = 0;
+    if (!parse_int64(*frames, nf) || nf < 1) throw InvalidInputError(source, "NumberOfFrames is '" + *frames + "'");
+    h.frames = static_cast<unsigned>(std::min<std::int64_t>(nf, 1 << 30));
+  }
   if (h.frames != 1)
     throw InvalidInputError(source, "multi-frame image (" + std::to_string(h.frames) +
                                         " frames) is not supported: give a series of single-frame slices");
-  h.pixel_format = gdcm::ImageHelper::GetPixelFormatValue(f);
-  if (h.pixel_format.GetSamplesPerPixel() != 1)
-    throw InvalidInputError(source, "SamplesPerPixel is " + std::to_string(h.pixel_format.GetSamplesPerPixel()) +
-                                        " (only grayscale CT is supported)");
+  const unsigned samples = us(0x0002, "SamplesPerPixel");
+  if (samples != 1)
+    throw InvalidInputError(source, "SamplesPerPixel is " + std::to_string(samples) + " (only grayscale CT is supported)");
+  const unsigned allocated = us(0x0100, "BitsAllocated"), stored = us(0x0101, "BitsStored");
+  const unsigned high_bit = us(0x0102, "HighBit"), representation = us(0x0103, "PixelRepresentation");
+  if ((allocated != 8 && allocated != 16 && allocated != 32) || stored == 0 || stored > allocated ||
+      high_bit >= allocated || representation > 1)
+    throw InvalidInputError(source, "inconsistent pixel format: BitsAllocated " + std::to_string(allocated) +
+                                        ", BitsStored " + std::to_string(stored) + ", HighBit " +
+                                        std::to_string(high_bit) + ", PixelRepresentation " +
+                                        std::to_string(representation));
+  h.pixel_format = gdcm::PixelFormat(1, static_cast<unsigned short>(allocated), static_cast<unsigned short>(stored),
+                                     static_cast<unsigned short>(high_bit), static_cast<unsigned short>(representation));
   h.photometric = tag_string(ds, 0x0028, 0x0004).value_or("MONOCHROME2");
   if (h.photometric != "MONOCHROME2" && h.photometric != "MONOCHROME1")
     throw InvalidInputError(source, "PhotometricInterpretation " + h.photometric + " (grayscale needed)");
@@ -182,9 +373,21 @@ void mask_stored_bits(std::vector<char>& buf, const gdcm::PixelFormat& pf) {
   }
 }
 
+/// GDCM prints warnings and errors to stderr; every problem reaches the caller as an exception here.
+void quiet_gdcm() {
+  static const bool once = [] {
+    gdcm::Trace::WarningOff();
+    gdcm::Trace::ErrorOff();
+    gdcm::Trace::DebugOff();
+    return true;
+  }();
+  (void)once;
+}
+
 }  // namespace
 
 ImageVolume read_dicom_series(const fs::path& folder, const VolumeReadOptions& options) {
+  quiet_gdcm();
   const std::string source = folder.string();
   std::error_code ec;
   if (!fs::is_directory(folder, ec)) throw InvalidInputError(source, "DICOM folder does not exist");
@@ -201,7 +404,7 @@ ImageVolume read_dicom_series(const fs::path& folder, const VolumeReadOptions& o
 
   std::vector<SliceHeader> slices;
   for (const auto& f : files)
-    if (auto h = read_slice_header(f)) slices.push_back(std::move(*h));
+    if (auto h = read_slice_header(f, options.limits)) slices.push_back(std::move(*h));
   if (slices.empty()) throw InvalidInputError(source, "folder holds no DICOM image slices");
 
   // One series of like slices only.
@@ -253,10 +456,14 @@ ImageVolume read_dicom_series(const fs::path& folder, const VolumeReadOptions& o
     for (std::int64_t k = 1; k < n; ++k) {
       const auto& a = slices[static_cast<std::size_t>(k - 1)];
       const auto& b = slices[static_cast<std::size_t>(k)];
-      const Eigen::Vector3d gap = b.position - a.position;
-      if (gap.norm() < tolerance_mm)
+      if ((b.position - a.position).norm() < tolerance_mm)
         throw InvalidInputError(source, "slices " + a.file.filename().string() + " and " + b.file.filename().string() +
                                             " are at the same position (duplicate slice or mixed series)");
+    }
+    for (std::int64_t k = 1; k < n; ++k) {
+      const auto& a = slices[static_cast<std::size_t>(k - 1)];
+      const auto& b = slices[static_cast<std::size_t>(k)];
+      const Eigen::Vector3d gap = b.position - a.position;
       if ((gap - step).norm() > std::max(tolerance_mm, 0.01 * step_mm))
         throw InvalidInputError(source, "uneven slice spacing: " + a.file.filename().string() + " -> " +
                                             b.file.filename().string() + " is " + format_double(gap.norm()) +
@@ -284,6 +491,11 @@ ImageVolume read_dicom_series(const fs::path& folder, const VolumeReadOptions& o
     if (!reader.Read()) throw InvalidInputError(fsrc, "cannot read the DICOM image (corrupt or truncated file)");
     const gdcm::Image& image = reader.GetImage();
     const unsigned long length = image.GetBufferLength();
+    // GDCM accepts incomplete pixel data with a warning; a short uncompressed value is truncation.
+    if (const gdcm::ByteValue* raw = image.GetDataElement().GetByteValue();
+        raw && !image.GetTransferSyntax().IsEncapsulated() && raw->GetLength() < length)
+      throw InvalidInputError(fsrc, "truncated: pixel data holds " + std::to_string(raw->GetLength()) +
+                                        " bytes, expected " + std::to_string(length));
     if (length != plane * bytes_per_pixel)
       throw InvalidInputError(fsrc, "pixel data of " + std::to_string(length) + " bytes, expected " +
                                         std::to_string(plane * bytes_per_pixel));
@@ -300,11 +512,14 @@ ImageVolume read_dicom_series(const fs::path& folder, const VolumeReadOptions& o
 
 namespace {
 
-template <std::uint16_t G, std::uint16_t E>
-void set_tag(gdcm::DataSet& ds, const std::string& value) {
-  gdcm::Attribute<G, E> at;
-  at.SetValue(value.c_str());
-  ds.Replace(at.GetAsDataElement());
+/// A string element (padded to even length as DICOM requires: UI with NUL, text with space).
+void set_string(gdcm::DataSet& ds, std::uint16_t group, std::uint16_t element, gdcm::VR::VRType vr,
+                std::string value) {
+  if (value.size() % 2) value.push_back(vr == gdcm::VR::UI ? '\0' : ' ');
+  gdcm::DataElement de(gdcm::Tag(group, element));
+  de.SetVR(vr);
+  de.SetByteValue(value.data(), static_cast<std::uint32_t>(value.size()));
+  ds.Replace(de);
 }
 
 /// A decimal that survives DICOM's 16-character DS exactly: at most 10 significant digits.
@@ -327,6 +542,7 @@ bool written_by_dicom_writer(const fs::path& p, const std::string& prefix) {
 
 template <class T>
 void write_dicom_impl(const fs::path& folder, const Volume<T>& volume, const DicomWriteOptions& options) {
+  quiet_gdcm();
   const std::string target = folder.string();
   check_writable(target, volume);
   if (volume.dims[0] > 65535 || volume.dims[1] > 65535)
@@ -397,8 +613,8 @@ void write_dicom_impl(const fs::path& folder, const Volume<T>& volume, const Dic
           image.SetSpacing(1, volume.spacing_mm[1]);
           image.SetSpacing(2, volume.spacing_mm[2]);
           const Eigen::Vector3d position = volume.index_to_world(Eigen::Vector3d(0.0, 0.0, static_cast<double>(k)));
-          const double origin[3] = {position.x(), position.y(), position.z()};
-          image.SetOrigin(origin);
+          // Per index: the array form copies only NumberOfDimensions (2) values.
+          for (unsigned a = 0; a < 3; ++a) image.SetOrigin(a, position[a]);
           const double cosines[6] = {row.x(), row.y(), row.z(), col.x(), col.y(), col.z()};
           image.SetDirectionCosines(cosines);
           image.SetPixelFormat(gdcm::PixelFormat(gdcm::PixelFormat::INT16));
@@ -413,18 +629,20 @@ void write_dicom_impl(const fs::path& folder, const Volume<T>& volume, const Dic
           image.SetDataElement(pixel_data);
 
           gdcm::DataSet& ds = writer.GetFile().GetDataSet();
-          set_tag<0x0008, 0x0016>(ds, kCtImageStorage);
-          set_tag<0x0008, 0x0018>(ds, uid.Generate());
-          set_tag<0x0008, 0x0008>(ds, "DERIVED\\SECONDARY\\AXIAL");
-          set_tag<0x0008, 0x0060>(ds, "CT");
-          set_tag<0x0008, 0x0070>(ds, "gwsim");
-          set_tag<0x0008, 0x103e>(ds, options.series_description);
-          set_tag<0x0010, 0x0010>(ds, options.patient_name);
-          set_tag<0x0010, 0x0020>(ds, options.patient_id);
-          set_tag<0x0020, 0x000d>(ds, study_uid);
-          set_tag<0x0020, 0x000e>(ds, series_uid);
-          set_tag<0x0020, 0x0052>(ds, frame_uid);
-          set_tag<0x0020, 0x0010>(ds, "1");
+          set_string(ds, 0x0008, 0x0016, gdcm::VR::UI, kCtImageStorage);
+          set_string(ds, 0x0008, 0x0018, gdcm::VR::UI, uid.Generate());
+          set_string(ds, 0x0008, 0x0008, gdcm::VR::CS, "DERIVED\\SECONDARY\\AXIAL");
+          set_string(ds, 0x0008, 0x0060, gdcm::VR::CS, "CT");
+          // GDCM's writer consults the data set for this before filling it from the image.
+          set_string(ds, 0x0028, 0x0004, gdcm::VR::CS, "MONOCHROME2");
+          set_string(ds, 0x0008, 0x0070, gdcm::VR::LO, "gwsim");
+          set_string(ds, 0x0008, 0x103e, gdcm::VR::LO, options.series_description);
+          set_string(ds, 0x0010, 0x0010, gdcm::VR::PN, options.patient_name);
+          set_string(ds, 0x0010, 0x0020, gdcm::VR::LO, options.patient_id);
+          set_string(ds, 0x0020, 0x000d, gdcm::VR::UI, study_uid);
+          set_string(ds, 0x0020, 0x000e, gdcm::VR::UI, series_uid);
+          set_string(ds, 0x0020, 0x0052, gdcm::VR::UI, frame_uid);
+          set_string(ds, 0x0020, 0x0010, gdcm::VR::SH, "1");
           {
             gdcm::Attribute<0x0020, 0x0011> series_number;
             series_number.SetValue(1);

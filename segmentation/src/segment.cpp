@@ -223,18 +223,73 @@ void axis_pass(const Mask& in, Mask& out, int axis, int r, bool erode) {
   }, 1);
 }
 
-Mask box_filter(const Mask& mask, int radius_vox, bool erode) {
+// Radius-1 pass along one axis: out = in & prev & next (erode) or in | prev | next (dilate),
+// neighbours outside the grid ignored. Plain byte arithmetic over rows, which vectorises.
+void axis_pass1(const Mask& in, Mask& out, int axis, bool erode) {
+  const std::int64_t nx = in.dims[0], ny = in.dims[1], nz = in.dims[2];
+  const std::uint8_t* src = in.voxels.data();
+  std::uint8_t* dst = out.voxels.data();
+  const std::int64_t stride = axis == 0 ? 1 : (axis == 1 ? nx : nx * ny);
+  const std::int64_t length = in.dims[axis];
+  parallel_for(nz, [&](std::int64_t k0, std::int64_t k1) {
+    for (std::int64_t k = k0; k < k1; ++k)
+      for (std::int64_t j = 0; j < ny; ++j) {
+        const std::int64_t row = (k * ny + j) * nx;
+        const std::uint8_t* a = src + row;
+        std::uint8_t* o = dst + row;
+        const std::int64_t pos = axis == 0 ? 0 : (axis == 1 ? j : k);  // this row's place on the axis
+        if (axis == 0) {
+          if (nx == 1) {
+            o[0] = a[0];
+            continue;
+          }
+          if (erode) {
+            o[0] = a[0] & a[1];
+            for (std::int64_t i = 1; i + 1 < nx; ++i) o[i] = a[i - 1] & a[i] & a[i + 1];
+            o[nx - 1] = a[nx - 2] & a[nx - 1];
+          } else {
+            o[0] = a[0] | a[1];
+            for (std::int64_t i = 1; i + 1 < nx; ++i) o[i] = a[i - 1] | a[i] | a[i + 1];
+            o[nx - 1] = a[nx - 2] | a[nx - 1];
+          }
+          continue;
+        }
+        const std::uint8_t* prev = pos > 0 ? a - stride : a;  // clipped: the row itself
+        const std::uint8_t* next = pos + 1 < length ? a + stride : a;
+        if (erode)
+          for (std::int64_t i = 0; i < nx; ++i) o[i] = prev[i] & a[i] & next[i];
+        else
+          for (std::int64_t i = 0; i < nx; ++i) o[i] = prev[i] | a[i] | next[i];
+      }
+  });
+}
+
+Mask box_filter(const Mask& mask, const Index3& radius_vox, bool erode) {
   check_volume(mask, "mask");
-  if (radius_vox < 0 || radius_vox > 1000) throw InvalidInputError("radius_vox", "must be in 0..1000");
+  for (auto r : radius_vox)
+    if (r < 0 || r > 1000) throw InvalidInputError("radius_vox", "must be in 0..1000");
   Mask a = mask;
-  if (radius_vox == 0) return a;
-  Mask b = mask.same_grid<std::uint8_t>(0);
+  Mask b;
   for (int axis = 0; axis < 3; ++axis) {
-    if (mask.dims[axis] == 1) continue;
-    axis_pass(a, b, axis, radius_vox, erode);
-    std::swap(a, b);
+    const auto r = radius_vox[axis];
+    if (mask.dims[axis] == 1 || r == 0) continue;
+    if (b.voxels.size() != a.voxels.size()) b = mask.same_grid<std::uint8_t>(0);
+    // A radius-r box is r radius-1 boxes in a row; cheaper than the general pass for small r.
+    if (r <= 3) {
+      for (std::int64_t n = 0; n < r; ++n) {
+        axis_pass1(a, b, axis, erode);
+        std::swap(a, b);
+      }
+    } else {
+      axis_pass(a, b, axis, static_cast<int>(r), erode);
+      std::swap(a, b);
+    }
   }
   return a;
+}
+Mask box_filter(const Mask& mask, int radius_vox, bool erode) {
+  if (radius_vox < 0 || radius_vox > 1000) throw InvalidInputError("radius_vox", "must be in 0..1000");
+  return box_filter(mask, Index3{radius_vox, radius_vox, radius_vox}, erode);
 }
 
 // Bounding box (inclusive) of set voxels; false when none.
@@ -341,6 +396,7 @@ Components connected_components(const Mask& mask, int connectivity) {
   Components c;
   c.labels = mask.same_grid<std::uint32_t>(0);
   c.sizes.assign(1, 0);
+  c.first_voxel.assign(1, 0);
   const Neighbours nb(mask.dims, connectivity);
   const std::uint8_t* m = mask.voxels.data();
   std::uint32_t* lab = c.labels.voxels.data();
@@ -365,6 +421,7 @@ Components connected_components(const Mask& mask, int connectivity) {
       });
     }
     c.sizes.push_back(size);
+    c.first_voxel.push_back(start);
   }
   return c;
 }
@@ -459,8 +516,9 @@ Mask fill_holes(const Mask& mask) {
                           (k + 1 < nz && s[n + sz] == 2)))
           s[n] = 2;
         if (s[n] != 2) continue;
-        // Unreached background behind the sweep direction needs the queue.
-        if ((i > 0 && s[n - 1] == 0) || (j > 0 && s[n - sy] == 0) || (k > 0 && s[n - sz] == 0)) q.push(static_cast<std::size_t>(n));
+        // An unreached neighbour this sweep has already passed can only be reached via the queue.
+        if ((i + 1 < nx && s[n + 1] == 0) || (j + 1 < ny && s[n + sy] == 0) || (k + 1 < nz && s[n + sz] == 0))
+          q.push(static_cast<std::size_t>(n));
       }
   const Neighbours nb(sub, 6);
   while (!q.empty()) {
@@ -631,7 +689,7 @@ std::vector<double> exposed_faces(const Components& c) {
 
 struct Candidate {
   std::size_t window = 0;
-  std::uint32_t label = 0;
+  std::size_t first_voxel = 0;
   std::size_t voxels = 0;
   double tubularity = 0.0;
 };
@@ -640,15 +698,16 @@ struct Candidate {
 Pick pick_tubular(const ImageVolume& image, const std::vector<WindowChoice>& windows, const SegmentationOptions& o) {
   const double max_voxels = o.max_component_fraction * static_cast<double>(image.voxel_count());
   std::vector<Candidate> all;
+  std::vector<Mask> opened(windows.size());  // 1 byte/voxel each; labels would be 4
   for (std::size_t w = 0; w < windows.size(); ++w) {
     const Mask win = threshold(image, windows[w].low, windows[w].high);
-    const Components c = connected_components(o.opening_radius_vox > 0 ? opening(win, o.opening_radius_vox) : win,
-                                              o.connectivity);
+    opened[w] = o.opening_radius_vox > 0 ? opening(win, o.opening_radius_vox) : win;
+    const Components c = connected_components(opened[w], o.connectivity);
     const std::vector<double> faces = exposed_faces(c);
     for (std::uint32_t l = 1; l < c.sizes.size(); ++l) {
       const double v = static_cast<double>(c.sizes[l]);
       if (v > max_voxels) continue;
-      all.push_back({w, l, c.sizes[l], faces[l] * faces[l] * faces[l] / (v * v)});
+      all.push_back({w, c.first_voxel[l], c.sizes[l], faces[l] * faces[l] * faces[l] / (v * v)});
     }
   }
   Pick pick;
@@ -665,17 +724,18 @@ Pick pick_tubular(const ImageVolume& image, const std::vector<WindowChoice>& win
     ++pick.candidates;
     if (!best || c.tubularity > best->tubularity) best = &c;
   }
-  // Rebuild only the winner's mask (keeping every window's labels would cost 4 bytes/voxel each).
-  const WindowChoice& w = windows[best->window];
-  const Mask win = threshold(image, w.low, w.high);
-  const Components c = connected_components(o.opening_radius_vox > 0 ? opening(win, o.opening_radius_vox) : win,
-                                            o.connectivity);
-  pick.mask = image.same_grid<std::uint8_t>(0);
-  for (std::size_t n = 0; n < pick.mask.voxels.size(); ++n) {
-    const std::uint32_t l = c.labels.voxels[n];
-    pick.mask.voxels[n] = l == best->label || (l != 0 && o.min_component_voxels > 0 && c.sizes[l] >= o.min_component_voxels);
+  const Mask& m = opened[best->window];
+  const Index3 start{static_cast<std::int64_t>(best->first_voxel % static_cast<std::size_t>(m.dims[0])),
+                     static_cast<std::int64_t>((best->first_voxel / static_cast<std::size_t>(m.dims[0])) %
+                                               static_cast<std::size_t>(m.dims[1])),
+                     static_cast<std::int64_t>(best->first_voxel / (static_cast<std::size_t>(m.dims[0]) *
+                                                                    static_cast<std::size_t>(m.dims[1])))};
+  pick.mask = region_grow(m, start, o.connectivity);
+  if (o.min_component_voxels > 0) {
+    const Mask extra = remove_small_components(m, o.min_component_voxels, o.connectivity);
+    for (std::size_t n = 0; n < pick.mask.voxels.size(); ++n) pick.mask.voxels[n] |= extra.voxels[n];
   }
-  pick.window = w;
+  pick.window = windows[best->window];
   pick.voxels = best->voxels;
   pick.tubularity = best->tubularity;
   return pick;
@@ -725,10 +785,18 @@ double median_of(std::vector<float>& v) {
 }
 
 // Midpoint between the lumen's median (its interior, one voxel in) and the median of a shell
-// 2-3 voxels outside it: the 50% partial-volume level.
+// around it: the 50% partial-volume level.
 std::optional<double> refined_low(const ImageVolume& image, const Mask& lumen) {
+  // The shell lies 1.5-3 mm outside, beyond the partial-volume blur of the wall (and at
+  // least 1-3 voxels out on coarse grids).
+  auto radius = [&](double mm, std::int64_t at_least) {
+    Index3 r{};
+    for (int a = 0; a < 3; ++a)
+      r[a] = std::min<std::int64_t>(100, std::max(at_least, static_cast<std::int64_t>(std::ceil(mm / image.spacing_mm[a]))));
+    return r;
+  };
   const Mask inner = erode(lumen, 1);
-  const Mask near = dilate(lumen, 1), far = dilate(lumen, 3);
+  const Mask near = box_filter(lumen, radius(1.5, 1), false), far = box_filter(lumen, radius(3.0, 3), false);
   std::vector<float> in_values, in_all, ring;
   for (std::size_t n = 0; n < lumen.voxels.size(); ++n) {
     const float v = image.voxels[n];

@@ -21,6 +21,9 @@ struct CenterlineOptions {
   /// Prolong terminal branches along their end direction up to the vessel end (cap or open
   /// end): the skeleton stops about a radius short of it, vmtk's centerlines do not.
   bool extend_ends = true;
+  /// Move each branch point, in its normal plane, to the centre of the largest inscribed
+  /// sphere nearby (the MCF skeleton is only approximately medial).
+  bool recenter = true;
   /// Laplacian smoothing of each branch polyline (end nodes fixed), iterations and weight.
   int smoothing_iterations = 10;
   double smoothing_weight = 0.5;

@@ -54,7 +54,7 @@ struct SegmentationOptions {
   std::size_t min_component_voxels = 0;
   AutoWindow auto_window = AutoWindow::MultiOtsu;
   /// Automatic windows only: after a first segmentation, move the lower bound to the midpoint
-  /// between the lumen's median intensity and the median of a shell 2-3 voxels outside it
+  /// between the lumen's median intensity and the median of a shell 1.5-3 mm outside it
   /// (the 50% partial-volume level, where the wall is), then segment again.
   bool refine_window = true;
   /// Without a seed: components larger than this fraction of the grid are not lumen
@@ -141,6 +141,7 @@ Mask threshold(const ImageVolume& image, double low, double high);
 struct Components {
   Volume<std::uint32_t> labels;
   std::vector<std::size_t> sizes;
+  std::vector<std::size_t> first_voxel;  ///< linear index of each label's first voxel ([0] unused)
   std::size_t count() const { return sizes.empty() ? 0 : sizes.size() - 1; }
 };
 Components connected_components(const Mask& mask, int connectivity = 26);

@@ -1,0 +1,63 @@
+#pragma once
+// One wire insertion as `gwsim navigate` (and the demo) runs it: load the case, place the wire,
+// run the commands, write the step log, the final wire, a render and a JSON summary.
+
+#include "cli_common.h"
+
+#include <gwsim/core/centerline.h>
+#include <gwsim/core/mesh.h>
+#include <gwsim/core/volume.h>
+#include <gwsim/geometry/frame.h>
+#include <gwsim/navigation/navigate.h>
+#include <gwsim/navigation/script.h>
+#include <gwsim/navigation/wire.h>
+
+#include <nlohmann/json.hpp>
+
+#include <optional>
+
+namespace gwsim::app {
+
+/// A vessel to navigate in: the wall, the lumen mask and (optionally) the centerline.
+struct VesselCase {
+  TriangleMesh wall;
+  Mask lumen;
+  std::optional<Centerline> centerline;
+  std::string description;
+};
+
+/// Where and how the wire enters.
+struct Entry {
+  Eigen::Vector3d point_mm{0, 0, 0};
+  Eigen::Vector3d direction{0, 0, 1};
+};
+
+/// An entry at centerline end node `end_node`: pointing into the vessel along its branch, moved
+/// `inset_mm` inside (default: the node's radius). Throws InvalidInputError ("--entry-end") when
+/// the node is not an end node.
+Entry entry_at_end(const Centerline& centerline, int end_node, double inset_mm = -1.0);
+
+struct NavigateRun {
+  navigation::WireProperties wire;
+  Entry entry;
+  double initial_depth_mm = 0.0;   ///< wire past the entry before the first command
+  std::vector<navigation::WireCommand> commands;
+  navigation::NavigationOptions navigation;
+  navigation::ScriptOptions script;
+  geometry::Frame output_frame = geometry::Frame::LPS;
+  bool render = true;
+  std::string label;               ///< caption for the render
+};
+
+struct NavigateOutcome {
+  navigation::ScriptResult result;
+  nlohmann::ordered_json summary;
+};
+
+/// Runs the insertion and writes steps.csv, joints.csv, steps.json, wire.vtp, wire.json,
+/// render.png and summary.json into `out`.
+NavigateOutcome run_navigation(const VesselCase& vessel, const NavigateRun& run, StagedOutput& out,
+                               Progress& progress);
+
+
+}  // namespace gwsim::app

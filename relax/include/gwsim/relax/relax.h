@@ -1,0 +1,197 @@
+#pragma once
+// Home-spring relaxation of the wire inside the vessel (paper section 1.5, after LeDuc, Payandeh,
+// Dill 2003 and Guilloux & Haigron 2006).
+//
+// Model. The wire is the chain of navigation/wire.h: joint positions p_0..p_N, segment i from
+// p_i to p_{i+1}, unit directions t_i = (p_{i+1} - p_i) / l. A "home spring" ties each joint
+// p_{i+1} to its virtual zero-bending position p^_{i+1} = p_i + l R_i t_{i-1}, where R_i is the
+// rotation by the joint's rest angle in segment i-1's frame (identity for a straight wire, so
+// p^_{i+1} prolongs the previous segment). The relaxation solves
+//
+//   minimise  E(p) = sum_i 1/2 k |theta_i - rest_i|^2  +  sum_i 1/2 k_h |p_{i+1} - p^_{i+1}|^2
+//   subject to  |p_{i+1} - p_i| = l                         (rigid segments)
+//               p_0 .. p_f fixed, f = first_free_joint()   (the sheath / insertion segment)
+//               dist(q, wall) >= r  for every point q of every free segment (inside the lumen)
+//               |theta_i - rest_i| <= theta_max             (strength)
+//
+// with k = WireProperties::stiffness (N*mm/rad^2) and k_h = home_springs.home_spring_stiffness
+// (N/mm). Both terms depend on the chord c_i = |t_i - R_i t_{i-1}| only:
+// theta = 2 asin(c/2) and |p_{i+1} - p^_{i+1}| = l c, so each joint's energy is
+// G(u) = 1/2 k (2 asin(sqrt(u)/2))^2 + 1/2 k_h l^2 u with u = |d_i|^2, d_i = t_i - R_i t_{i-1}.
+// Written with t_i = (p_{i+1} - p_i) / l (exact on the constraint set), d_i is linear in three
+// consecutive positions and G is convex increasing, so E is a convex function of the positions:
+// all non-convexity sits in the length and wall constraints.
+//
+// Method: sequential quadratic programming in joint-position space (3 unknowns per free joint).
+// Each iteration builds the KKT system
+//     [ H   A^T ] [ dp ]   [ -grad E ]
+//     [ A  -eps ] [ nu ] = [ -c      ]
+// H = Hessian of E (exact, positive definite) + the curvature of the length and angle
+// constraints weighted by their (non-negative) multipliers + a Levenberg term; A stacks the
+// linearised length rows, the wall rows of the working set (joint points and the interior point
+// of a segment nearest the wall, linearised from the WallDistance gradient) and the angle rows
+// (chord form |d_i|^2 <= 2 - 2 cos theta_max). Unknowns are interleaved per joint, so the matrix
+// is banded along the chain; it is factorised as LDL^T by CHOLMOD (simplicial, natural order,
+// quasi-definite, symbolic analysis done once per call and reused for every iteration) with
+// iterative refinement. The working set is found by a primal-dual active-set loop (drop
+// constraints with negative multipliers, add the ones the linearised step violates). A line
+// search with a second-order correction accepts a step only when, after re-projecting each
+// segment to exact length l along its new direction (lengths are exact by construction, to
+// rounding), no free segment comes nearer than r - wall_tolerance_mm to the wall, no free
+// joint bends past theta_max (+ angle_tolerance_rad) and the energy E does not increase.
+// The wall's own curvature is not in H (WallDistance gives value and gradient only): near curved
+// walls convergence is linear rather than quadratic.
+//
+// Shaped tips: R_i depends on the twist-free frame carried along the whole chain. The Newton
+// model freezes those frames at the current iterate (the frame's holonomy derivative is dense and
+// left out); E itself, the angle limit and the line search use the exact rest angles. Straight
+// wires are unaffected.
+//
+// A start outside the lumen or past theta_max (more than the tolerances) is first restored: in that
+// phase a step is accepted when it reduces the total violation, and the energy may rise.
+//
+// Everything is sequential and deterministic: the same input gives bit-identical output.
+
+#include <gwsim/core/centerline.h>
+#include <gwsim/core/mesh.h>
+#include <gwsim/navigation/wire.h>
+
+#include <Eigen/Core>
+
+#include <functional>
+#include <memory>
+#include <string>
+
+namespace gwsim::relax {
+
+/// Signed distance to the vessel wall: negative inside the lumen, positive outside (mm).
+/// Implementations must be deterministic; evaluate() is called from one thread.
+class WallDistance {
+ public:
+  virtual ~WallDistance() = default;
+  /// Signed distance of `p_mm` to the wall (mm). When `gradient` is not null, also stores the
+  /// gradient of the signed distance (about unit length, pointing out of the lumen).
+  virtual double evaluate(const Eigen::Vector3d& p_mm, Eigen::Vector3d* gradient) const = 0;
+  double signed_distance_mm(const Eigen::Vector3d& p_mm) const { return evaluate(p_mm, nullptr); }
+};
+
+/// A WallDistance from a callable (e.g. segmentation::TubeModel::signed_distance in tests).
+class CallableWallDistance final : public WallDistance {
+ public:
+  using Value = std::function<double(const Eigen::Vector3d&)>;
+  using ValueAndGradient = std::function<double(const Eigen::Vector3d&, Eigen::Vector3d*)>;
+  /// Gradient by central differences with step `gradient_step_mm` (> 0).
+  /// Throws InvalidInputError for an empty callable or a bad step.
+  static CallableWallDistance from_value(Value value, double gradient_step_mm = 1e-6);
+  /// The callable gives value and (when asked) gradient itself.
+  static CallableWallDistance from_value_and_gradient(ValueAndGradient function);
+
+  double evaluate(const Eigen::Vector3d& p_mm, Eigen::Vector3d* gradient) const override;
+
+ private:
+  CallableWallDistance() = default;
+  Value value_;
+  ValueAndGradient value_and_gradient_;
+  double step_mm_ = 1e-6;
+};
+
+/// How MeshWallDistance decides inside from outside.
+enum class MeshSign {
+  FaceNormals,  ///< side of the closest face (orientation taken from the enclosed volume's sign);
+                ///< cheap, works for open-ended meshes whose faces are consistently oriented
+  InsideTest,   ///< geometry::SurfaceDistance::inside (ray parity); closed meshes only, slower
+};
+
+/// Signed distance to a triangle surface via geometry::SurfaceDistance (closest point, AABB tree).
+class MeshWallDistance final : public WallDistance {
+ public:
+  /// Throws InvalidInputError for a mesh without faces or with bad indices.
+  explicit MeshWallDistance(const TriangleMesh& mesh, MeshSign sign = MeshSign::FaceNormals);
+  ~MeshWallDistance() override;
+  MeshWallDistance(MeshWallDistance&&) noexcept;
+  MeshWallDistance& operator=(MeshWallDistance&&) noexcept;
+
+  double evaluate(const Eigen::Vector3d& p_mm, Eigen::Vector3d* gradient) const override;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+/// Signed distance to a tube around a centerline: |p - c(p)| - radius(c(p)), c(p) the nearest
+/// centerline point (geometry::CenterlineIndex), radius interpolated from the nodes. Exact for a
+/// constant-radius tube; the gradient ignores the radius slope of tapering vessels.
+class CenterlineWallDistance final : public WallDistance {
+ public:
+  /// Throws InvalidInputError for a centerline without branches or with a radius <= 0.
+  explicit CenterlineWallDistance(const Centerline& centerline);
+  ~CenterlineWallDistance() override;
+  CenterlineWallDistance(CenterlineWallDistance&&) noexcept;
+  CenterlineWallDistance& operator=(CenterlineWallDistance&&) noexcept;
+
+  double evaluate(const Eigen::Vector3d& p_mm, Eigen::Vector3d* gradient) const override;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+/// Solver settings. The physical parameters (k_h, iteration cap, step tolerance) come from
+/// WireProperties::home_springs unless overridden here.
+struct RelaxOptions {
+  int max_iterations = -1;             ///< SQP iterations; < 0: home_springs.max_iterations
+  double step_tolerance_mm = -1.0;     ///< converged when the full step moves no joint more than this;
+                                       ///< < 0: home_springs.tolerance_mm
+  double wall_tolerance_mm = 1e-6;     ///< accepted approach past r to the wall (mm)
+  double angle_tolerance_rad = 1e-9;   ///< accepted bend past theta_max (rad)
+  double max_step_mm = -1.0;           ///< cap on one step's largest joint move; < 0: 2 * l
+  int max_active_set_iterations = 10;  ///< primal-dual active-set passes per iteration
+  int max_line_search_steps = 12;      ///< step halvings before a Levenberg retry
+  bool second_order_correction = true; ///< re-solve with the trial point's wall residuals
+};
+
+enum class RelaxStatus {
+  Converged,         ///< the last full step moved no joint more than the step tolerance
+  MaxIterations,     ///< iteration cap reached (the result is still feasible and no worse)
+  LineSearchFailed,  ///< no acceptable step even with Levenberg damping (result = last accepted)
+  NothingToRelax,    ///< no free joint (all of the wire is in the sheath) or k = k_h = 0
+};
+/// "converged", "max_iterations", "line_search_failed", "nothing_to_relax".
+std::string to_string(RelaxStatus status);
+
+struct RelaxResult {
+  navigation::Guidewire wire;  ///< relaxed wire (angles and positions consistent, update_positions)
+  RelaxStatus status = RelaxStatus::Converged;
+  int iterations = 0;           ///< accepted SQP iterations
+  int factorizations = 0;       ///< CHOLMOD numeric factorisations
+  int active_constraints = 0;   ///< wall + angle constraints in the final working set
+  double energy_before_nmm = 0.0;          ///< bending + home spring, input wire (N*mm)
+  double energy_after_nmm = 0.0;           ///< bending + home spring, relaxed wire (N*mm)
+  double bending_energy_before_nmm = 0.0;  ///< navigation::bending_energy of the input
+  double bending_energy_after_nmm = 0.0;   ///< navigation::bending_energy of the result
+  double max_wall_violation_mm = 0.0;      ///< max over free segments of max(0, r - distance to wall)
+  double max_angle_violation_rad = 0.0;    ///< max over free joints of max(0, |theta - rest| - theta_max)
+  double max_length_error = 0.0;           ///< max over segments of ||p_{i+1} - p_i| - l| / l
+  double last_step_mm = 0.0;               ///< largest joint move of the last full step
+  double time_ms = 0.0;                    ///< wall-clock time of relax()
+};
+
+/// Relaxes `wire` with home springs inside the lumen described by `wall` (paper section 1.5).
+/// The wire's positions are recomputed from its angles first (forward_kinematics). Returns the
+/// relaxed wire and a status; non-convergence is a status, not an exception.
+/// Throws InvalidInputError for invalid wire properties (navigation::validate), a joint-angle
+/// array of the wrong size, non-finite angles or insertion frame, or invalid options.
+RelaxResult relax(const navigation::Guidewire& wire, const WallDistance& wall, const RelaxOptions& options = {});
+
+/// Home-spring energy sum_i 1/2 k_h |p_{i+1} - p^_{i+1}|^2 over joints 1..N-1 (N*mm), from
+/// wire.joint_positions_mm (exact rest directions for shaped tips).
+double home_spring_energy(const navigation::Guidewire& wire);
+/// Relaxation objective: navigation::bending_energy + home_spring_energy (N*mm).
+double relaxation_energy(const navigation::Guidewire& wire);
+
+/// Largest approach past r to the wall over the free segments of `wire` (mm; 0 when every free
+/// segment keeps at least r): each segment sampled at `samples_per_segment` + 1 evenly spaced
+/// points. For checks and reports.
+double max_wall_violation_mm(const navigation::Guidewire& wire, const WallDistance& wall, int samples_per_segment = 16);
+
+}  // namespace gwsim::relax

@@ -1,0 +1,116 @@
+#include "kkt_system.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <stdexcept>
+
+namespace gwsim::relax::detail {
+
+KktSystem::KktSystem(int size, std::vector<std::pair<int, int>> entries) : size_(size) {
+  for (auto& e : entries)
+    if (e.first > e.second) std::swap(e.first, e.second);
+  // Column-major, rows ascending: the CSC order CHOLMOD wants.
+  std::sort(entries.begin(), entries.end(), [](const auto& a, const auto& b) {
+    return a.second != b.second ? a.second < b.second : a.first < b.first;
+  });
+  entries.erase(std::unique(entries.begin(), entries.end()), entries.end());
+  band_ = 0;
+  for (const auto& e : entries) band_ = std::max(band_, e.second - e.first);
+
+  cholmod_start(&common_);
+  common_.print = 0;
+  common_.error_handler = nullptr;
+  common_.supernodal = CHOLMOD_SIMPLICIAL;  // LDL^T of a quasi-definite matrix: simplicial only
+  common_.final_ll = 0;
+  common_.nmethods = 1;
+  common_.method[0].ordering = CHOLMOD_NATURAL;  // unknowns are interleaved along the chain already
+  common_.postorder = 0;
+
+  matrix_ = cholmod_allocate_sparse(size, size, entries.size(), /*sorted=*/1, /*packed=*/1, /*stype=*/1,
+                                    CHOLMOD_REAL, &common_);
+  if (matrix_ == nullptr) throw std::bad_alloc();
+  auto* colp = static_cast<int*>(matrix_->p);
+  auto* rowi = static_cast<int*>(matrix_->i);
+  values_ = static_cast<double*>(matrix_->x);
+  lookup_.assign(static_cast<std::size_t>(size) * (band_ + 1), -1);
+  std::size_t k = 0;
+  for (int c = 0; c < size; ++c) {
+    colp[c] = static_cast<int>(k);
+    while (k < entries.size() && entries[k].second == c) {
+      rowi[k] = entries[k].first;
+      lookup_[static_cast<std::size_t>(c) * (band_ + 1) + static_cast<std::size_t>(c - entries[k].first)] =
+          static_cast<std::int32_t>(k);
+      ++k;
+    }
+  }
+  colp[size] = static_cast<int>(k);
+  clear_values();
+  factor_ = cholmod_analyze(matrix_, &common_);
+  if (factor_ == nullptr) throw std::runtime_error("cholmod_analyze failed");
+  rhs_ = cholmod_zeros(size, 1, CHOLMOD_REAL, &common_);
+  if (rhs_ == nullptr) throw std::bad_alloc();
+  residual_.resize(size);
+  correction_.resize(size);
+}
+
+KktSystem::~KktSystem() {
+  cholmod_free_dense(&rhs_, &common_);
+  cholmod_free_dense(&solution_, &common_);
+  cholmod_free_dense(&work_y_, &common_);
+  cholmod_free_dense(&work_e_, &common_);
+  cholmod_free_factor(&factor_, &common_);
+  cholmod_free_sparse(&matrix_, &common_);
+  cholmod_finish(&common_);
+}
+
+void KktSystem::clear_values() { std::fill(values_, values_ + static_cast<int*>(matrix_->p)[size_], 0.0); }
+
+bool KktSystem::factorize() {
+  if (!cholmod_factorize(matrix_, factor_, &common_)) return false;
+  if (common_.status != CHOLMOD_OK || factor_->minor < factor_->n) return false;
+  // A tiny or non-finite pivot means the step would be garbage.
+  const auto* d = static_cast<const double*>(factor_->x);
+  const auto* lp = static_cast<const int*>(factor_->p);
+  for (int j = 0; j < size_; ++j) {
+    const double dj = d[lp[j]];
+    if (!std::isfinite(dj) || dj == 0.0) return false;
+  }
+  return true;
+}
+
+void KktSystem::solve_once(const std::vector<double>& b, std::vector<double>& x) {
+  std::memcpy(rhs_->x, b.data(), sizeof(double) * static_cast<std::size_t>(size_));
+  if (!cholmod_solve2(CHOLMOD_A, factor_, rhs_, nullptr, &solution_, nullptr, &work_y_, &work_e_, &common_))
+    throw std::runtime_error("cholmod_solve2 failed");
+  x.resize(size_);
+  std::memcpy(x.data(), solution_->x, sizeof(double) * static_cast<std::size_t>(size_));
+}
+
+void KktSystem::multiply(const std::vector<double>& x, const std::vector<double>& shift, std::vector<double>& y) const {
+  const auto* colp = static_cast<const int*>(matrix_->p);
+  const auto* rowi = static_cast<const int*>(matrix_->i);
+  y.assign(size_, 0.0);
+  for (int c = 0; c < size_; ++c) {
+    for (int k = colp[c]; k < colp[c + 1]; ++k) {
+      const int r = rowi[k];
+      const double v = values_[k];
+      y[r] += v * x[c];
+      if (r != c) y[c] += v * x[r];
+    }
+    y[c] += shift[c] * x[c];
+  }
+}
+
+void KktSystem::solve(const std::vector<double>& b, std::vector<double>& x, const std::vector<double>& shift,
+                      int refinement_steps) {
+  solve_once(b, x);
+  for (int s = 0; s < refinement_steps; ++s) {
+    multiply(x, shift, residual_);
+    for (int i = 0; i < size_; ++i) residual_[i] = b[i] - residual_[i];
+    solve_once(residual_, correction_);
+    for (int i = 0; i < size_; ++i) x[i] += correction_[i];
+  }
+}
+
+}  // namespace gwsim::relax::detail

@@ -1,0 +1,57 @@
+#pragma once
+// The banded KKT matrix of the relaxation and its CHOLMOD LDL^T factorisation (internal).
+
+#include <cholmod.h>
+
+#include <cstdint>
+#include <utility>
+#include <vector>
+
+namespace gwsim::relax::detail {
+
+/// A symmetric matrix with a fixed sparsity pattern (upper triangle, CSC) whose values are
+/// refilled each iteration. The symbolic analysis (cholmod_analyze) is done once in the
+/// constructor; factorize() is the numeric LDL^T factorisation on the current values.
+class KktSystem {
+ public:
+  /// `entries`: (row, col) pairs of the upper triangle (row <= col), diagonal included,
+  /// duplicates allowed. Precondition: every diagonal entry is present.
+  KktSystem(int size, std::vector<std::pair<int, int>> entries);
+  ~KktSystem();
+  KktSystem(const KktSystem&) = delete;
+  KktSystem& operator=(const KktSystem&) = delete;
+
+  int size() const { return size_; }
+  void clear_values();
+  /// The value slot of entry (r, c) (either order). Precondition: in the pattern.
+  double& at(int r, int c) {
+    if (r > c) std::swap(r, c);
+    return values_[lookup_[static_cast<std::size_t>(c) * (band_ + 1) + static_cast<std::size_t>(c - r)]];
+  }
+  /// Numeric LDL^T of the current values. False when CHOLMOD reports a zero pivot or an error.
+  bool factorize();
+  /// x = K^{-1} b with `refinement_steps` steps of iterative refinement against K + diag(shift)
+  /// (the unregularised matrix: shift undoes the -eps put on the constraint diagonal).
+  void solve(const std::vector<double>& b, std::vector<double>& x, const std::vector<double>& shift,
+             int refinement_steps);
+  /// y = (K + diag(shift)) x.
+  void multiply(const std::vector<double>& x, const std::vector<double>& shift, std::vector<double>& y) const;
+
+ private:
+  void solve_once(const std::vector<double>& b, std::vector<double>& x);
+
+  int size_ = 0;
+  int band_ = 0;
+  std::vector<std::int32_t> lookup_;  // (col, col - row) -> index into values_
+  cholmod_common common_{};
+  cholmod_sparse* matrix_ = nullptr;
+  cholmod_factor* factor_ = nullptr;
+  cholmod_dense* rhs_ = nullptr;
+  cholmod_dense* solution_ = nullptr;
+  cholmod_dense* work_y_ = nullptr;
+  cholmod_dense* work_e_ = nullptr;
+  double* values_ = nullptr;  // matrix_->x
+  std::vector<double> residual_, correction_;
+};
+
+}  // namespace gwsim::relax::detail

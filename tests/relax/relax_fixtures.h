@@ -1,0 +1,59 @@
+#pragma once
+// Shared fixtures of the relax tests and bench: analytic torus wall, wires laid along a path.
+
+#include <gwsim/navigation/wire.h>
+#include <gwsim/relax/relax.h>
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+
+#include <cmath>
+#include <functional>
+
+namespace gwsim::relax::fixtures {
+
+/// Full torus around the z axis: core circle radius R in the xy-plane, lumen radius rho.
+/// Signed distance |q - core(q)| - rho with its exact gradient.
+inline double torus_distance(double R, double rho, const Eigen::Vector3d& p, Eigen::Vector3d* g) {
+  const double s = std::hypot(p.x(), p.y());
+  const double a = s - R;
+  const double d = std::hypot(a, p.z());
+  if (g) {
+    if (d < 1e-15 || s < 1e-15) g->setZero();
+    else *g = Eigen::Vector3d(a / d * p.x() / s, a / d * p.y() / s, p.z() / d);
+  }
+  return d - rho;
+}
+
+inline CallableWallDistance torus_wall(double R, double rho) {
+  return CallableWallDistance::from_value_and_gradient(
+      [R, rho](const Eigen::Vector3d& p, Eigen::Vector3d* g) { return torus_distance(R, rho, p, g); });
+}
+
+/// A wire of `props` whose segment 0 starts at path(0) along path's start tangent (depth = whole
+/// wire, so only segment 0 is held), each later joint aimed at path(arclength): lengths exact.
+inline navigation::Guidewire wire_along(const navigation::WireProperties& props,
+                                        const std::function<Eigen::Vector3d(double)>& path) {
+  const double l = props.segment_length_mm;
+  const Eigen::Vector3d p0 = path(0.0);
+  const Eigen::Vector3d d0 = (path(1e-4) - p0).normalized();
+  navigation::Guidewire w = navigation::make_guidewire(props, p0, d0, navigation::wire_length_mm(props));
+  std::vector<Eigen::Vector3d> pos(props.segment_count + 1);
+  pos[0] = p0;
+  pos[1] = p0 + l * d0;
+  for (int i = 1; i < props.segment_count; ++i) pos[i + 1] = pos[i] + l * (path((i + 1) * l) - pos[i]).normalized();
+  w.joint_angles_rad = navigation::angles_from_positions(w, pos);
+  w.joint_angles_rad[0].setZero();
+  navigation::update_positions(w);
+  return w;
+}
+
+/// Circle of radius R in the xy-plane from angle 0, arclength s, pushed `offset(s)` outward.
+inline std::function<Eigen::Vector3d(double)> torus_path(double R, std::function<double(double)> offset) {
+  return [R, offset](double s) {
+    const double phi = s / R;
+    return Eigen::Vector3d((R + offset(s)) * std::cos(phi), (R + offset(s)) * std::sin(phi), 0.0);
+  };
+}
+
+}  // namespace gwsim::relax::fixtures
