@@ -249,6 +249,9 @@ PipelineProducts run_pipeline(const PipelineOptions& options, StagedOutput& out,
     if (truth.dims != products.mask.dims)
       throw InvalidInputError(options.references.mask->string(), "reference mask is not on the image grid");
     seg_json["dice_vs_reference"] = dice(products.mask, truth);
+    // Reference segmentations often cover a region of interest only (vmtk's level set does):
+    // the Dice inside the reference's bounding box, grown by 3 voxels, is the fair comparison.
+    seg_json["dice_in_reference_box"] = dice_in_reference_box(products.mask, truth, 3);
   }
   summary["segmentation"] = seg_json;
 

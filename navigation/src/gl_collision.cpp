@@ -180,7 +180,7 @@ struct Cluster {
   GLuint index_count = 0;
 };
 
-constexpr int kClustersPerGroup = 32;
+constexpr std::size_t kFanOut = 16;
 
 std::uint32_t spread_bits(std::uint32_t v) {  // 10 bits -> every third bit
   v &= 0x3ff;
@@ -308,11 +308,20 @@ class GlCollisionDetector final : public CollisionDetector {
       c.index_count = static_cast<GLuint>(indices.size()) - c.first_index;
       clusters_.push_back(c);
     }
-    for (std::size_t g = 0; g < clusters_.size(); g += kClustersPerGroup) {
-      Box3f b;
-      for (std::size_t c = g; c < std::min(clusters_.size(), g + kClustersPerGroup); ++c) b.add(clusters_[c].box);
-      groups_.push_back(b);
+    // A box hierarchy over consecutive clusters (fan-out kFanOut): culling stays logarithmic.
+    std::vector<Box3f> level;
+    for (const auto& c : clusters_) level.push_back(c.box);
+    while (level.size() > static_cast<std::size_t>(kFanOut)) {
+      std::vector<Box3f> up;
+      for (std::size_t g = 0; g < level.size(); g += kFanOut) {
+        Box3f b;
+        for (std::size_t c = g; c < std::min(level.size(), g + kFanOut); ++c) b.add(level[c]);
+        up.push_back(b);
+      }
+      levels_.push_back(std::move(up));
+      level = levels_.back();
     }
+    std::reverse(levels_.begin(), levels_.end());  // levels_[0]: the coarsest
 
     const std::string conservative_define = "#define CONSERVATIVE 1\n";
     std::string vs = kVertexShader;
@@ -449,13 +458,7 @@ class GlCollisionDetector final : public CollisionDetector {
         }
         any = true;
       };
-      for (std::size_t g = 0; g < groups_.size(); ++g) {
-        if (!groups_[g].overlaps(box)) continue;
-        const std::size_t end = std::min(clusters_.size(), (g + 1) * kClustersPerGroup);
-        for (std::size_t c = g * kClustersPerGroup; c < end; ++c) {
-          if (clusters_[c].box.overlaps(box)) add_range(clusters_[c]);
-        }
-      }
+      cull(0, 0, levels_.empty() ? clusters_.size() : levels_[0].size(), box, add_range);
     }
     stats_.segments += n;
     if (!any) return;  // no cluster near any segment: no wall can enter any prism
@@ -477,6 +480,22 @@ class GlCollisionDetector final : public CollisionDetector {
       throw GlUnavailableError("GL collision backend: OpenGL error " + std::to_string(err) + " in a batch draw");
     }
     for (std::size_t i = 0; i < n; ++i) hits[i] = readback_[i] != 0 ? 1 : 0;
+  }
+
+  // Visits the clusters under nodes [first, last) of hierarchy level `depth` that meet `box`.
+  template <class Visit>
+  void cull(std::size_t depth, std::size_t first, std::size_t last, const Box3f& box, Visit& visit) const {
+    if (depth == levels_.size()) {
+      for (std::size_t c = first; c < last; ++c) {
+        if (clusters_[c].box.overlaps(box)) visit(clusters_[c]);
+      }
+      return;
+    }
+    const auto& level = levels_[depth];
+    const std::size_t below = depth + 1 == levels_.size() ? clusters_.size() : levels_[depth + 1].size();
+    for (std::size_t g = first; g < last; ++g) {
+      if (level[g].overlaps(box)) cull(depth + 1, g * kFanOut, std::min(below, (g + 1) * kFanOut), box, visit);
+    }
   }
 
   void release() {
@@ -502,7 +521,7 @@ class GlCollisionDetector final : public CollisionDetector {
   Eigen::Vector3d centre_ = Eigen::Vector3d::Zero();
   std::size_t triangle_count_ = 0;
   std::vector<Cluster> clusters_;
-  std::vector<Box3f> groups_;
+  std::vector<std::vector<Box3f>> levels_;  // coarse to fine, above the clusters
   float dilation_ = 0.0f;
   GLuint program_ = 0, vao_ = 0, vbo_ = 0, ebo_ = 0, slot_buffer_ = 0, camera_buffer_ = 0, hit_buffer_ = 0,
          indirect_buffer_ = 0, fbo_ = 0;

@@ -14,7 +14,7 @@ namespace gwsim::navigation {
 
 /// Implementation knobs of the GL backend (benchmarks and tests; the defaults are the tuned ones).
 struct GlCollisionTuning {
-  int cluster_triangles = 128;     ///< triangles per culling cluster (Morton-ordered), 1..2^20
+  int cluster_triangles = 8;       ///< triangles per culling cluster (Morton-ordered), 1..2^20
   bool cpu_cluster_culling = true;  ///< false: every segment draws the whole mesh (the paper's scheme)
 };
 
@@ -33,7 +33,11 @@ struct GlCollisionInfo {
   GlCollisionStats stats;
 };
 
-/// The GL detector for `mesh` (uploaded once). The detector owns its own headless GL context
+/// The GL detector for `mesh` (uploaded once). A segment's view volume is the square prism
+/// |x|, |y| <= r, 0 <= z <= L in the frame z = axis, x = normalize(axis x (|axis.x| < 0.9 ? X : Y)),
+/// y = z x x. options.conservative (default): exact for that prism up to 1e-4 mm + 1.5% of a pixel
+/// (2r / framebuffer_px) outside it; never misses a triangle entering the cylinder. Not
+/// conservative: the paper's plain rasterisation, which misses slices between pixel centres. The detector owns its own headless GL context
 /// and makes it current at every query, so it can share a thread with other contexts.
 /// collides() throws InvalidInputError for a zero-length or non-finite segment or radius <= 0.
 /// Throws GlUnavailableError when no GL 4.5 context can be opened or the driver refuses the

@@ -278,6 +278,20 @@ struct Navigator::Impl {
     w.joint_angles_rad[j] = th;
     fk_from(w, j);
   }
+  // Sets joint n to the cancellation's choice and turns joint n+1 so that segment n+1 keeps its
+  // world direction (within n+1's limit): the distal wire is carried along, not swung around.
+  void place(Guidewire& w, int n, const Eigen::Vector2d& th) {
+    const int last = w.segment_count() - 1;
+    const Eigen::Vector3d distal = n < last ? Eigen::Vector3d(frames[n + 1].col(2)) : Eigen::Vector3d::Zero();
+    w.joint_angles_rad[n] = th;
+    if (n < last) {
+      const SegmentFrame f = rotation_of(frames[n - 1], th) * frames[n - 1];
+      Eigen::Vector2d next = angle_to(f, distal);
+      clamp_joint(w, next, n + 1);
+      w.joint_angles_rad[n + 1] = next;
+    }
+    fk_from(w, n);
+  }
 
   BlockedVerdict verdict_for(const Guidewire& w, int n, BlockReason reason, double required) const {
     BlockedVerdict v;
@@ -328,7 +342,7 @@ struct Navigator::Impl {
     res.candidates_tested += s.tested;
     res.subset_triangles = s.subset;
     if (s.found && s.within) {
-      set_joint(w, n, s.best.theta);
+      place(w, n, s.best.theta);
       res.cancelled = true;
       res.bend_rad = s.best.bend;
       return res;
@@ -387,7 +401,7 @@ struct Navigator::Impl {
       Search again = search(w, n);
       res.candidates_tested += again.tested;
       if (again.found && again.within) {
-        set_joint(w, n, again.best.theta);
+        place(w, n, again.best.theta);
         res.cancelled = true;
         res.bend_rad = again.best.bend;
         res.used_ap = true;

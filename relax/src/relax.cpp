@@ -7,6 +7,7 @@
 
 #include "kkt_system.h"
 
+#include <Eigen/Eigenvalues>
 #include <Eigen/Geometry>
 
 #include <algorithm>
@@ -237,6 +238,12 @@ struct Rows {
   }
 };
 
+Mat3 psd(const Mat3& H) {
+  Eigen::SelfAdjointEigenSolver<Mat3> es(H);
+  const Eigen::Vector3d ev = es.eigenvalues().cwiseMax(0.0);
+  return es.eigenvectors() * ev.asDiagonal() * es.eigenvectors().transpose();
+}
+
 // Chord vector d_i = t_i - R_i t_{i-1} with t = e / l (linear in positions), for joint i.
 Vec3 chord(const Problem& pb, const std::vector<Vec3>& P, const Mat3& R, int i) {
   return ((P[i + 1] - P[i]) - R * (P[i] - P[i - 1])) / pb.l;
@@ -434,6 +441,18 @@ class Solver {
         }
       }
     }
+    // Wall curvature of the contacts that carried force in the last iteration.
+    wall_hess_.assign(kSlots, std::vector<Mat3>());
+    wall_hess_[kW].assign(n, Mat3::Zero());
+    wall_hess_[kS].assign(n, Mat3::Zero());
+    for (int b = 0; b < n; ++b) {
+      const int j = f + 1 + b;
+      if (active_[kW][b] && nu_[kW][b] > 0) wall_hess_[kW][b] = psd(wall_.hessian(P[j]));
+      if (rows_.rows[kS][b].present && active_[kS][b] && nu_[kS][b] > 0) {
+        const double sp = seg_s_[b];
+        wall_hess_[kS][b] = psd(wall_.hessian((1 - sp) * P[j - 1] + sp * P[j]));
+      }
+    }
     // Working set: keep the previous one, add anything at or past its bound.
     const double act = 1e-6 + o_.wall_tolerance_mm;
     for (int s = kW; s < kSlots; ++s)
@@ -501,6 +520,18 @@ class Solver {
         if (b >= 1) {
           addH(b - 1, b - 1, Mat3::Identity() * w);
           addH(b - 1, b, -Mat3::Identity() * w);
+        }
+      }
+    }
+    for (int b = 0; b < n; ++b) {
+      if (active_[kW][b] && nu_[kW][b] > 0) addH(b, b, nu_[kW][b] * wall_hess_[kW][b]);
+      if (rows_.rows[kS][b].present && active_[kS][b] && nu_[kS][b] > 0) {
+        const double sp = seg_s_[b], w = nu_[kS][b];
+        const Mat3& Hs = wall_hess_[kS][b];
+        addH(b, b, w * sp * sp * Hs);
+        if (b >= 1) {
+          addH(b - 1, b - 1, w * (1 - sp) * (1 - sp) * Hs);
+          addH(b - 1, b, w * sp * (1 - sp) * Hs);
         }
       }
     }
@@ -681,6 +712,7 @@ class Solver {
   std::vector<double> shift_;
   std::vector<double> seg_s_;  // segment parameter of each interior wall row
   std::vector<Mat3> rot_T_;    // frozen rest rotation of each bend row
+  std::vector<std::vector<Mat3>> wall_hess_;
   double slope_ = 0;
   double h_scale_ = 1, eps_ = 1e-10;
   int factorizations_ = 0;

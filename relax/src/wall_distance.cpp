@@ -11,6 +11,20 @@
 
 namespace gwsim::relax {
 
+Eigen::Matrix3d WallDistance::hessian(const Eigen::Vector3d& p) const {
+  constexpr double h = 1e-4;
+  Eigen::Matrix3d H;
+  for (int a = 0; a < 3; ++a) {
+    Eigen::Vector3d q = p, gp, gm;
+    q(a) += h;
+    evaluate(q, &gp);
+    q(a) = p(a) - h;
+    evaluate(q, &gm);
+    H.col(a) = (gp - gm) / (2 * h);
+  }
+  return 0.5 * (H + H.transpose());
+}
+
 CallableWallDistance CallableWallDistance::from_value(Value value, double gradient_step_mm) {
   if (!value) throw InvalidInputError("wall distance", "empty callable");
   if (!(std::isfinite(gradient_step_mm) && gradient_step_mm > 0))

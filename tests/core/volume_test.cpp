@@ -64,3 +64,15 @@ TEST(Volume, InsideAndDice) {
   c.voxels.assign(8, 0);
   EXPECT_THROW(dice(a, c), InvalidInputError);
 }
+
+TEST(Volume, DiceInReferenceBoxIgnoresVoxelsFarOutsideIt) {
+  Mask reference;
+  reference.dims = {20, 20, 20};
+  reference.voxels.assign(reference.voxel_count(), 0);
+  Mask result = reference;
+  for (int k = 5; k < 10; ++k) reference.at(5, 5, k) = result.at(5, 5, k) = 1;
+  for (int k = 0; k < 20; ++k) result.at(15, 15, k) = 1;  // another vessel, outside the reference's box
+  result.at(5, 5, 11) = 1;                                 // one voxel too many, within the margin
+  EXPECT_NEAR(dice_in_reference_box(result, reference, 3), 2.0 * 5 / 11, 1e-12);
+  EXPECT_LT(dice(result, reference), 0.5);
+}

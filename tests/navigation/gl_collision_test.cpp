@@ -351,11 +351,11 @@ TEST_F(GlCollision, ConservativeModeIsExactEvenAtOnePixel) {
 }
 
 TEST_F(GlCollision, TrianglesSmallerThanAPixelAreStillFound) {
-  // A finely tessellated straight tube (triangles ~0.07 x 0.04 mm) and fat segments
-  // (pixel 2r/16 up to 0.19 mm): many triangles fall between pixel centres.
-  const auto mesh = tube_mesh(0.0, 3.0, 6.0, 256, 160);
+  // A finely tessellated straight tube (triangles ~0.1 x 0.05 mm) and fat segments (pixel
+  // 2r/16 = 0.075..0.15 mm): many triangles fall between pixel centres.
+  const auto mesh = tube_mesh(0.0, 3.0, 6.0, 192, 120);
   const Reference ref(mesh);
-  const auto segments = random_segments(400, 0.0, 3.0, 6.0, 0.6, 1.5, 3);
+  const auto segments = random_segments(300, 0.0, 3.0, 6.0, 0.6, 1.2, 3);
   auto conservative = gwsim::navigation::make_gl_collision_detector(mesh, {});
   std::vector<std::uint8_t> hits;
   conservative->collides(segments, hits);

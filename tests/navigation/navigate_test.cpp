@@ -260,7 +260,12 @@ TEST(Navigate, CancellationPicksTheSmallestClearBend) {
   EXPECT_NEAR(r.bend_rad, 0.0, 1e-12);
   EXPECT_GE(r.candidates_tested, 1);
   EXPECT_EQ(w.joint_angles_rad[j].norm(), 0.0);
+  EXPECT_FALSE(nav.segment_collides(w, j));
+  // The distal segment kept its world direction (still into the wall); settling cancels it too.
+  EXPECT_FALSE(nav.settle(w).blocked());
   EXPECT_TRUE(nav.colliding_segments(w).empty());
+  // Cancellation removes collisions; it does not straighten bends that fit (relaxation does).
+  EXPECT_EQ(w.joint_angles_rad[j].norm(), 0.0);
 }
 
 TEST(Navigate, CancellationInABendNeedsTheSmallestClearBend) {

@@ -35,22 +35,183 @@ TEST(Relax, TorusSettlesOnOuterWall) {
   const double R = 30, rho = 3, r = 0.4;
   // Inserted tangent to the outer wall, 0.1 mm short of the contact radius R + rho - r, then laid
   // along the centreline: the relaxed wire must move out and hug the outer wall.
-  const auto props = torus_props(80);
+  const auto props = torus_props(200);
   const auto wire = relax::fixtures::wire_along(
       props, relax::fixtures::torus_path(R, [](double s) { return s < 5 ? 2.5 * (1 - s / 5) : 0.0; }));
   const auto wall = relax::fixtures::torus_wall(R, rho);
   const relax::RelaxResult res = relax::relax(wire, wall);
-  std::printf("status %s it %d fact %d E %.6g -> %.6g time %.3f ms viol %.3g step %.3g\n",
-              relax::to_string(res.status).c_str(), res.iterations, res.factorizations, res.energy_before_nmm,
-              res.energy_after_nmm, res.time_ms, res.max_wall_violation_mm, res.last_step_mm);
   EXPECT_EQ(res.status, relax::RelaxStatus::Converged);
   const double expected = 1.0 / (R + rho - r);
-  for (int i = 0; i <= 80; i += 5) std::printf("%d:%.4f ", i, std::hypot(res.wire.joint_positions_mm[i].x(), res.wire.joint_positions_mm[i].y()));
-  std::printf("\n");
-  for (int i = 20; i < 60; ++i) {
+  for (int i = 80; i <= 120; ++i)  // the middle lies on the outer wall
+    EXPECT_NEAR(std::hypot(res.wire.joint_positions_mm[i].x(), res.wire.joint_positions_mm[i].y()), R + rho - r, 1e-3);
+  for (int i = 80; i < 120; ++i) {
     const Vector3d a = res.wire.joint_positions_mm[i] - res.wire.joint_positions_mm[i - 1];
     const Vector3d b = res.wire.joint_positions_mm[i + 1] - res.wire.joint_positions_mm[i];
     const double theta = std::atan2(a.cross(b).norm(), a.dot(b));
     EXPECT_NEAR(theta / props.segment_length_mm, expected, 0.02 * expected) << "joint " << i;
   }
+}
+
+namespace {
+
+// Exact checks of a relaxed wire against the analytic tube.
+void expect_invariants(const relax::RelaxResult& res, const navigation::Guidewire& input,
+                       const segmentation::TubeModel& tube, double wall_tol_mm) {
+  const auto& w = res.wire;
+  const double l = w.properties.segment_length_mm, r = w.properties.radius_mm;
+  EXPECT_LE(res.energy_after_nmm, res.energy_before_nmm * (1 + 1e-12));
+  EXPECT_NEAR(res.energy_before_nmm, relax::relaxation_energy(input), 1e-9 * (1 + res.energy_before_nmm));
+  EXPECT_NEAR(res.energy_after_nmm, relax::relaxation_energy(w), 1e-12 * (1 + res.energy_after_nmm));
+  const int first = navigation::first_free_joint(w);
+  for (int i = 0; i < w.segment_count(); ++i) {
+    const Vector3d a = w.joint_positions_mm[i], b = w.joint_positions_mm[i + 1];
+    EXPECT_NEAR((b - a).norm(), l, 1e-9 * l) << "segment " << i;
+    if (i < first) {
+      EXPECT_EQ(w.joint_angles_rad[i], input.joint_angles_rad[i]) << "sheath joint " << i << " moved";
+      continue;
+    }
+    for (int k = 0; k <= 40; ++k) {
+      const Vector3d q = a + (b - a) * (k / 40.0);
+      EXPECT_LE(tube.signed_distance(q), -r + wall_tol_mm) << "segment " << i << " sample " << k;
+    }
+  }
+  EXPECT_LE(navigation::max_free_joint_deviation(w), w.properties.theta_max_rad + 1e-9);
+  for (int j = 0; j <= first; ++j)
+    EXPECT_EQ(w.joint_positions_mm[j], navigation::forward_kinematics(input)[j]) << "fixed joint " << j;
+}
+
+navigation::Guidewire zigzag_in_straight_tube(int segments) {
+  navigation::WireProperties p = torus_props(segments);
+  navigation::Guidewire w = navigation::make_guidewire(p, Vector3d(0, 0, 1), Vector3d(0, 0, 1), segments * 1.0);
+  for (int i = 1; i < segments; ++i)  // directions alternate +-0.12 rad: a planar zigzag
+    w.joint_angles_rad[i] = {0.12 * (i == 1 ? 1 : 2) * (i % 2 ? 1 : -1), 0.0};
+  navigation::update_positions(w);
+  return w;
+}
+
+}  // namespace
+
+TEST(Relax, ZigzagInStraightTubeRelaxesStraight) {
+  const auto tube = segmentation::straight_tube(60, 2.0);
+  const auto wall = relax::CallableWallDistance::from_value(
+      [&tube](const Vector3d& p) { return tube.signed_distance(p); });
+  const auto wire = zigzag_in_straight_tube(40);
+  ASSERT_LT(relax::max_wall_violation_mm(wire, wall), 1e-12) << "fixture must start inside";
+  relax::RelaxOptions o;
+  o.step_tolerance_mm = 1e-9;
+  const auto res = relax::relax(wire, wall, o);
+  EXPECT_EQ(res.status, relax::RelaxStatus::Converged);
+  EXPECT_GT(res.bending_energy_before_nmm, 1.0);
+  EXPECT_LT(res.bending_energy_after_nmm, 1e-12);
+  EXPECT_LT(res.energy_after_nmm, 1e-12);
+  for (const auto& p : res.wire.joint_positions_mm) EXPECT_LT(std::hypot(p.x(), p.y()), 1e-6);
+  expect_invariants(res, wire, tube, 1e-5);
+}
+
+TEST(Relax, InvariantsInTorusAndDeterministic) {
+  const double R = 30, rho = 3;
+  const auto tube = segmentation::torus_tube(R, rho, 3.0, 4096);  // polyline sag 4e-6 mm
+  auto props = torus_props(50);
+  const auto wire = relax::fixtures::wire_along(props, relax::fixtures::torus_path(R, [](double s) {
+    return 1.5 * std::sin(s / 4.0) * std::min(1.0, s / 6);  // a wavy start inside the lumen
+  }));
+  const auto wall = relax::fixtures::torus_wall(R, rho);
+  const auto a = relax::relax(wire, wall);
+  const auto b = relax::relax(wire, wall);
+  EXPECT_NE(a.status, relax::RelaxStatus::LineSearchFailed);
+  EXPECT_LT(a.energy_after_nmm, a.energy_before_nmm);
+  expect_invariants(a, wire, tube, 1e-5);
+  ASSERT_EQ(a.wire.joint_positions_mm.size(), b.wire.joint_positions_mm.size());
+  EXPECT_EQ(0, std::memcmp(a.wire.joint_positions_mm.data(), b.wire.joint_positions_mm.data(),
+                           sizeof(Vector3d) * a.wire.joint_positions_mm.size()));
+  EXPECT_EQ(a.iterations, b.iterations);
+  EXPECT_EQ(a.energy_after_nmm, b.energy_after_nmm);
+}
+
+TEST(Relax, ThetaMaxIsRespectedWhenItBinds) {
+  // Inserted 0.3 rad off the axis of a straight tube, turning back at theta_max = 0.075 rad per
+  // joint over 4 joints and just reaching the wall: any smoother turn would leave the lumen, so
+  // the limit binds at the optimum.
+  const auto tube = segmentation::straight_tube(60, 2.0);
+  const auto wall = relax::CallableWallDistance::from_value(
+      [&tube](const Vector3d& p) { return tube.signed_distance(p); });
+  auto props = torus_props(30);
+  props.theta_max_rad = 0.075;
+  const double tilt = 0.3;
+  const Vector3d d0(std::sin(tilt), 0, std::cos(tilt));
+  const double excursion = std::sin(tilt) + std::sin(0.225) + std::sin(0.15) + std::sin(0.075);
+  const Vector3d p0(1.6 - excursion - 1e-3, 0, 1);
+  navigation::Guidewire wire = navigation::make_guidewire(props, p0, d0, 30.0, Vector3d(std::cos(tilt), 0, -std::sin(tilt)));
+  for (int i = 1; i <= 4; ++i) wire.joint_angles_rad[i] = {0.0, -0.075};
+  navigation::update_positions(wire);
+  ASSERT_LT(relax::max_wall_violation_mm(wire, wall, 40), 1e-12);
+  ASSERT_LE(navigation::max_free_joint_deviation(wire), props.theta_max_rad + 1e-12);
+  const auto res = relax::relax(wire, wall);
+  EXPECT_NE(res.status, relax::RelaxStatus::LineSearchFailed);
+  EXPECT_GT(navigation::max_free_joint_deviation(res.wire), props.theta_max_rad - 1e-3);  // it binds
+  expect_invariants(res, wire, tube, 1e-5);
+}
+
+TEST(Relax, ShapedTipCurlsBackTowardRest) {
+  // A J tip straightened in a straight tube: relaxing lets it curl until the wall stops it.
+  const auto tube = segmentation::straight_tube(60, 2.5);
+  const auto wall = relax::CallableWallDistance::from_value(
+      [&tube](const Vector3d& p) { return tube.signed_distance(p); });
+  auto props = torus_props(30);
+  props.tip.shape = navigation::TipShape::JShaped;
+  props.tip.curvature_per_mm = 0.25;
+  props.tip.length_mm = 6;
+  navigation::Guidewire wire = navigation::make_guidewire(props, Vector3d(0, 0, 1), Vector3d(0, 0, 1), 30.0);
+  for (auto& a : wire.joint_angles_rad) a.setZero();
+  wire.twist_rad = 0.7;
+  navigation::update_positions(wire);
+  const auto res = relax::relax(wire, wall);
+  EXPECT_NE(res.status, relax::RelaxStatus::LineSearchFailed);
+  EXPECT_LT(res.energy_after_nmm, 0.5 * res.energy_before_nmm);
+  expect_invariants(res, wire, tube, 1e-5);
+}
+
+TEST(Relax, InfeasibleStartIsRestored) {
+  const auto tube = segmentation::straight_tube(60, 2.0);
+  const auto wall = relax::CallableWallDistance::from_value(
+      [&tube](const Vector3d& p) { return tube.signed_distance(p); });
+  auto props = torus_props(30);
+  navigation::Guidewire wire = navigation::make_guidewire(props, Vector3d(0, 0, 1), Vector3d(0, 0, 1), 30.0);
+  wire.joint_angles_rad[3] = {0.3, 0.0};  // runs into the wall after ~6 mm
+  navigation::update_positions(wire);
+  ASSERT_GT(relax::max_wall_violation_mm(wire, wall), 0.5);
+  const auto res = relax::relax(wire, wall);
+  EXPECT_EQ(res.status, relax::RelaxStatus::Converged);
+  EXPECT_LE(res.max_wall_violation_mm, 1e-5);
+  EXPECT_LE(relax::max_wall_violation_mm(res.wire, wall, 40), 1e-5);
+}
+
+TEST(Relax, NothingToRelaxAndInvalidInput) {
+  const auto wall = relax::fixtures::torus_wall(30, 3);
+  auto props = torus_props(10);
+  navigation::Guidewire in_sheath = navigation::make_guidewire(props, Vector3d(30, 0, 0), Vector3d(0, 1, 0), 0.0);
+  EXPECT_EQ(relax::relax(in_sheath, wall).status, relax::RelaxStatus::NothingToRelax);
+  navigation::Guidewire bad = in_sheath;
+  bad.joint_angles_rad.pop_back();
+  EXPECT_THROW(relax::relax(bad, wall), InvalidInputError);
+  bad = in_sheath;
+  bad.joint_angles_rad[2].x() = std::nan("");
+  EXPECT_THROW(relax::relax(bad, wall), InvalidInputError);
+  relax::RelaxOptions o;
+  o.wall_tolerance_mm = -1;
+  EXPECT_THROW(relax::relax(in_sheath, wall, o), InvalidInputError);
+  EXPECT_THROW(relax::CallableWallDistance::from_value(nullptr), InvalidInputError);
+}
+
+TEST(Relax, CenterlineAndMeshWallDistancesAgreeWithTube) {
+  const auto tube = segmentation::torus_tube(30, 3, 2.0, 256);
+  const relax::CenterlineWallDistance cl(tube.centerline());
+  // A closed triangulated torus patch would need the mesher; the centerline form is exact here.
+  for (double phi = 0.2; phi < 1.8; phi += 0.2)
+    for (double off = -2.5; off <= 2.5; off += 0.5) {
+      const Vector3d p((30 + off) * std::cos(phi), (30 + off) * std::sin(phi), 0.3 * off);
+      Vector3d g;
+      EXPECT_NEAR(cl.evaluate(p, &g), tube.signed_distance(p), 2e-3);
+      if (off != 0) EXPECT_NEAR(g.norm(), 1.0, 1e-9);
+    }
 }

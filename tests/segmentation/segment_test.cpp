@@ -45,27 +45,6 @@ const Mask& phantom_bone() {
   return bone;
 }
 
-// The reference mask's bounding box (inclusive).
-void bounds_of(const Mask& m, Index3& lo, Index3& hi) {
-  lo = {m.dims[0], m.dims[1], m.dims[2]};
-  hi = {-1, -1, -1};
-  for (std::int64_t k = 0; k < m.dims[2]; ++k)
-    for (std::int64_t j = 0; j < m.dims[1]; ++j)
-      for (std::int64_t i = 0; i < m.dims[0]; ++i)
-        if (m.at(i, j, k)) {
-          const Index3 p{i, j, k};
-          for (int a = 0; a < 3; ++a) lo[a] = std::min(lo[a], p[a]), hi[a] = std::max(hi[a], p[a]);
-        }
-}
-Mask crop_to(const Mask& m, Index3 lo, Index3 hi) {
-  Mask out = m;
-  for (std::int64_t k = 0; k < m.dims[2]; ++k)
-    for (std::int64_t j = 0; j < m.dims[1]; ++j)
-      for (std::int64_t i = 0; i < m.dims[0]; ++i)
-        if (i < lo[0] || j < lo[1] || k < lo[2] || i > hi[0] || j > hi[1] || k > hi[2]) out.at(i, j, k) = 0;
-  return out;
-}
-
 }  // namespace
 
 // ---- building blocks --------------------------------------------------------------------
@@ -257,11 +236,9 @@ TEST(SegmentLumen, VmtkAortaMatchesReferenceLevelSet) {
   const Mask reference = gs::mask_from_labels(gs::read_volume(levelset_path), lo);
   ASSERT_EQ(reference.dims, image.dims);
   ASSERT_EQ(gwsim::count_inside(reference), 11590u);
-  Index3 lo3, hi3;
-  bounds_of(reference, lo3, hi3);
 
   const auto free = gs::segment_lumen(image);
-  const double dice_free = gwsim::dice(crop_to(free.mask, lo3, hi3), reference);
+  const double dice_free = gwsim::dice_in_reference_box(free.mask, reference, 0);
   EXPECT_GE(dice_free, 0.90) << "window [" << free.window_low << ", " << free.window_high << "]";
 
   // A seed on the aorta: voxel (71, 170, 12) of the reference, given in the surface's RAS
@@ -270,7 +247,7 @@ TEST(SegmentLumen, VmtkAortaMatchesReferenceLevelSet) {
   o.seed_mm = gwsim::lps_ras_flip(Vector3d(156.445 + 0.878906 * 71, 24.6094 + 0.878906 * 170, 1.50009 * 12));
   ASSERT_TRUE(reference.at(71, 170, 12));
   const auto seeded = gs::segment_lumen(image, o);
-  const double dice_seeded = gwsim::dice(crop_to(seeded.mask, lo3, hi3), reference);
+  const double dice_seeded = gwsim::dice_in_reference_box(seeded.mask, reference, 0);
   EXPECT_GE(dice_seeded, 0.90);
   ASSERT_TRUE(seeded.seed_voxel.has_value());
   RecordProperty("dice_seed_free", std::to_string(dice_free));

@@ -91,6 +91,11 @@ bool is_inside(const Mask& mask, const Eigen::Vector3d& p_mm);
 /// Throws InvalidInputError when the grids differ in dims. Returns 1 for two empty masks.
 double dice(const Mask& a, const Mask& b);
 
+/// Dice of `result` and `reference` counted only inside the bounding box of the reference's
+/// voxels grown by `margin_vox` voxels: the fair score when the reference segmentation covers
+/// a region of interest only. Plain dice() for an empty reference. Throws as dice().
+double dice_in_reference_box(const Mask& result, const Mask& reference, int margin_vox = 3);
+
 /// Converts a point between LPS and RAS (both flip x and y: the map is its own inverse).
 inline Eigen::Vector3d lps_ras_flip(const Eigen::Vector3d& p) { return {-p.x(), -p.y(), p.z()}; }
 

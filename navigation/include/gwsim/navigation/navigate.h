@@ -7,15 +7,18 @@
 // of at most `step_mm`; each sub-step
 //  1. advances the insertion depth and shifts the joint angles "follow-the-leader": a joint
 //     takes the angle that the old configuration had at its new arclength past P0 (linear
-//     interpolation between joints; 0 in the sheath, the last joint's angle beyond the tip), so the
-//     body keeps the path it had and only the tip explores; angles are then clamped to theta_max;
+//     interpolation between joints; 0 in the sheath and at the tip, a free end without bending
+//     moment), so the body keeps the path it had and only the tip explores; the rest shape
+//     travels with the material; angles are then clamped to theta_max;
 //  2. detects collisions segment by segment from the proximal end (the chosen backend);
 //  3. cancels each collision of segment n (section 1.4): candidate end points P on the sphere of
 //     radius l about C = p_n (end of segment n-1), in polar rings of `ring_step_rad` about the
 //     rest direction of joint n, smallest bend first; P must be inside the lumen Mask
 //     (optionally with margin r); the cylinder CP is tested exactly against the triangles whose
 //     bounding spheres meet the ball about C (subset gathered once per cancellation). The first
-//     ring with a clear candidate wins; within it, the best tie-break score (below). When the
+//     ring with a clear candidate wins; within it, the best tie-break score (below). Joint n+1
+//     is then turned so that segment n+1 keeps its world direction (within its limit): the distal
+//     wire is carried along rather than swung about joint n. When the
 //     needed bend exceeds theta_max, angular propagation (AP) rotates joints n-1, n-2, ... about
 //     the missing rotation's axis, each within its own limit, re-checking the moved segments
 //     exactly, until segment n fits within its limit;
@@ -28,8 +31,9 @@
 // Tie-break among equally bent candidates ("geometry analysis" for the motion direction): with a
 // Centerline, score = dot(candidate direction, centerline tangent at the nearest point to C,
 // oriented along the previous segment) - distance(candidate end, target branch) / l when a target
-// branch is set; without one, score = dot(candidate direction, the segment's current direction)
-// (the least motion).
+// branch is set; without one, score = dot(candidate direction, g) with g the direction from C to
+// the tip for a body segment (follow the tip), and for the tip segment the previous joint's
+// deformation carried on (same bending plane and curvature).
 
 #include <gwsim/core/centerline.h>
 #include <gwsim/core/mesh.h>

@@ -39,8 +39,8 @@
 // segment to exact length l along its new direction (lengths are exact by construction, to
 // rounding), no free segment comes nearer than r - wall_tolerance_mm to the wall, no free
 // joint bends past theta_max (+ angle_tolerance_rad) and the energy E does not increase.
-// The wall's own curvature is not in H (WallDistance gives value and gradient only): near curved
-// walls convergence is linear rather than quadratic.
+// The wall's curvature enters H through WallDistance::hessian (weighted by the contact
+// multipliers, clamped to positive semidefinite).
 //
 // Shaped tips: R_i depends on the twist-free frame carried along the whole chain. The Newton
 // model freezes those frames at the current iterate (the frame's holonomy derivative is dense and
@@ -73,6 +73,10 @@ class WallDistance {
   /// gradient of the signed distance (about unit length, pointing out of the lumen).
   virtual double evaluate(const Eigen::Vector3d& p_mm, Eigen::Vector3d* gradient) const = 0;
   double signed_distance_mm(const Eigen::Vector3d& p_mm) const { return evaluate(p_mm, nullptr); }
+  /// Hessian of the signed distance at `p_mm` (1/mm): the wall's curvature, used to weight
+  /// contact forces in the Newton model. Default: central differences of the gradient with a
+  /// 1e-4 mm step; override when a closed form is at hand.
+  virtual Eigen::Matrix3d hessian(const Eigen::Vector3d& p_mm) const;
 };
 
 /// A WallDistance from a callable (e.g. segmentation::TubeModel::signed_distance in tests).
