@@ -9,3 +9,10 @@ foreach(_src ${GWSIM_BENCHES})
   target_compile_definitions(${_name} PRIVATE GWSIM_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
   set_target_properties(${_name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bench)
 endforeach()
+
+# IPOPT: the reference solver of bench_relax only (never linked into gwsim::relax).
+if(TARGET bench_relax)
+  find_package(PkgConfig REQUIRED)
+  pkg_check_modules(IPOPT REQUIRED IMPORTED_TARGET ipopt)
+  target_link_libraries(bench_relax PRIVATE PkgConfig::IPOPT)
+endif()

@@ -16,5 +16,17 @@ foreach(module core segmentation geometry render navigation relax app)
     get_filename_component(_name ${_src} NAME_WE)
     gwsim_add_test(gwsim_${module}_${_name} SOURCES ${_src}
                    LIBS ${GWSIM_TEST_LIBS_${module}} gwsim_test_support)
+    if(module STREQUAL "app")
+      # The program's own tests run the built binary.
+      add_dependencies(gwsim_${module}_${_name} gwsim)
+      target_compile_definitions(gwsim_${module}_${_name} PRIVATE GWSIM_BINARY="$<TARGET_FILE:gwsim>")
+    endif()
   endforeach()
 endforeach()
+
+# IPOPT is only the independent reference of the relax tests (never linked into gwsim::relax).
+if(TARGET gwsim_relax_relax_ipopt_test)
+  find_package(PkgConfig REQUIRED)
+  pkg_check_modules(IPOPT REQUIRED IMPORTED_TARGET ipopt)
+  target_link_libraries(gwsim_relax_relax_ipopt_test PRIVATE PkgConfig::IPOPT)
+endif()

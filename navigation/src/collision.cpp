@@ -4,10 +4,7 @@
 
 #include "cpu_collision.h"
 
-#if __has_include("gl_collision.h")
 #include "gl_collision.h"
-#define GWSIM_NAV_HAVE_GL_COLLISION 1
-#endif
 
 namespace gwsim::navigation {
 
@@ -38,12 +35,7 @@ std::unique_ptr<CollisionDetector> make_collision_detector(CollisionBackend back
                                                            const GlCollisionOptions& gl_options) {
   if (mesh.faces.empty()) throw InvalidInputError("mesh", "no triangles");
   if (backend == CollisionBackend::Cpu) return std::make_unique<CpuCollisionDetector>(mesh);
-#ifdef GWSIM_NAV_HAVE_GL_COLLISION
   return make_gl_collision_detector(mesh, gl_options);
-#else
-  (void)gl_options;
-  throw GlUnavailableError("the GL collision backend is not built into this gwsim (navigation/src/gl_collision.cpp missing)");
-#endif
 }
 
 }  // namespace gwsim::navigation
