@@ -1,6 +1,7 @@
 // The CT-to-vessel subcommands: phantom, segment, surface, centerline, pipeline, demo.
 
 #include "commands.h"
+#include "navigate_run.h"
 #include "pipeline.h"
 
 #include <gwsim/core/error.h>
@@ -13,6 +14,8 @@
 #include <cmath>
 #include <cstdio>
 #include <memory>
+#include <numbers>
+#include <optional>
 
 namespace gwsim::app {
 
@@ -147,6 +150,105 @@ void add_phantom_options(CLI::App* cmd, PhantomCli& cli) {
   cmd->add_option("--frame", cli.frame, "Frame of the centerline files: lps or ras")->capture_default_str();
 }
 
+/// The demo's insertions: a wire from the trunk's end into each other end of the extracted
+/// centerline, steered toward that branch; checked against the analytic branches.
+ordered_json demo_insertions(const segmentation::Phantom& phantom, const PipelineProducts& products, StagedOutput& staged,
+                             Progress& progress) {
+  ordered_json insertions = ordered_json::array();
+  const Centerline& centerline = products.centerline;
+  const auto ends = centerline.end_nodes();
+  if (ends.size() < 2) return insertions;
+  // Name our branches after the analytic branch nearest to their middle node.
+  auto analytic_name = [&](const CenterlineBranch& b) {
+    const auto q = nearest_point(phantom.centerline, centerline.nodes[b.nodes[b.nodes.size() / 2]].position_mm);
+    return q.branch >= 0 ? phantom.model.branches[q.branch].name : std::string("?");
+  };
+  const Eigen::Vector3d trunk_start = phantom.model.branches.front().axis_mm.front();
+  int entry_node = ends.front();
+  for (int e : ends)
+    if ((centerline.nodes[e].position_mm - trunk_start).norm() <
+        (centerline.nodes[entry_node].position_mm - trunk_start).norm())
+      entry_node = e;
+  VesselCase vessel;
+  vessel.wall = products.surface;
+  vessel.lumen = products.mask;
+  vessel.centerline = centerline;
+  vessel.description = "demo phantom (pipeline output)";
+  for (std::size_t bi = 0; bi < centerline.branches.size(); ++bi) {
+    const auto& branch = centerline.branches[bi];
+    auto is_target_end = [&](int node) {
+      return node != entry_node && std::find(ends.begin(), ends.end(), node) != ends.end();
+    };
+    const int far_end = is_target_end(branch.nodes.back()) ? branch.nodes.back()
+                        : is_target_end(branch.nodes.front()) ? branch.nodes.front()
+                                                               : -1;
+    if (far_end < 0) continue;
+    const std::string name = analytic_name(branch);
+    NavigateRun run;
+    run.entry = entry_at_end(centerline, entry_node);
+    run.wire.segment_length_mm = 1.5;
+    run.wire.radius_mm = 0.4;
+    run.wire.theta_max_rad = 25.0 * std::numbers::pi / 180.0;
+    run.wire.segment_count = 100;
+    // An angled tip, as sold for selective catheterisation: 45 degrees over the last 3 joints.
+    run.wire.tip.shape = navigation::TipShape::Angled;
+    run.wire.tip.angle_rad = 45.0 * std::numbers::pi / 180.0;
+    run.wire.tip.segments = 3;
+    // Push to the bifurcation, twist the tip toward the branch, push on to about 4 mm short of
+    // the target end. The twist that points the tip into the branch is not known in advance (the
+    // tip's frame is carried along the bent wire), so the demo tries eighth turns as a physician
+    // would, and keeps the first that reaches the target.
+    const double inset = (run.entry.point_mm - centerline.nodes[entry_node].position_mm).norm();
+    double trunk = 0.0;
+    for (const auto& o : centerline.branches)
+      if (o.nodes.front() == entry_node || o.nodes.back() == entry_node) trunk += centerline.branch_length_mm(&o - centerline.branches.data());
+    const double to_bifurcation = std::max(0.0, trunk - inset - 3.0);
+    const double total = std::min(trunk + centerline.branch_length_mm(bi) - inset - 4.0, wire_length_mm(run.wire) - 1.0);
+    run.navigation.target_branch = static_cast<int>(bi);
+    run.label = "demo: into the " + name + " branch";
+    const fs::path folder = staged.file("navigate-" + name);
+    std::optional<NavigateOutcome> kept;
+    double kept_twist_deg = 0;
+    bool reached = false;
+    for (double twist_deg : {0.0, 45.0, 90.0, 135.0, 180.0, 225.0, 270.0, 315.0}) {
+      run.commands = {{navigation::WireCommand::Kind::Push, to_bifurcation},
+                      {navigation::WireCommand::Kind::Twist, twist_deg * std::numbers::pi / 180.0},
+                      {navigation::WireCommand::Kind::Push, total - to_bifurcation}};
+      progress.note("insertion into the " + name + " branch, twist " + std::to_string(static_cast<int>(twist_deg)) + " deg");
+      StagedOutput nav_out(folder);
+      auto outcome = run_navigation(vessel, run, nav_out, progress);
+      const auto& tip = outcome.result.wire.joint_positions_mm.back();
+      reached = !outcome.result.blocked && nearest_point(centerline, tip).branch == static_cast<int>(bi) &&
+                (tip - centerline.nodes[far_end].position_mm).norm() < 12.0;
+      if (reached || twist_deg == 315.0) {
+        nav_out.commit();
+        kept = std::move(outcome);
+        kept_twist_deg = twist_deg;
+        break;
+      }
+    }
+    const auto& tip = kept->result.wire.joint_positions_mm.back();
+    const double push_mm = total;
+    const auto& outcome = *kept;
+    ordered_json j;
+    j["branch"] = name;
+    j["centerline_branch"] = bi;
+    j["pushed_mm"] = push_mm;
+    j["tip"] = "angled 45 deg over 3 joints";
+    j["twist_deg"] = kept_twist_deg;
+    j["reached_depth_mm"] = outcome.result.wire.insertion_depth_mm;
+    j["tip_to_branch_end_mm"] = (tip - centerline.nodes[far_end].position_mm).norm();
+    j["reached_target"] = reached;
+    j["verdict"] = outcome.summary["verdict"];
+    j["message"] = outcome.result.blocked ? outcome.result.first_block.message : std::string();
+    j["energy_nmm"] = outcome.summary["energy_nmm"]["final"];
+    j["counts"] = outcome.summary["counts"];
+    j["output"] = "navigate-" + name;
+    insertions.push_back(j);
+  }
+  return insertions;
+}
+
 int print_done(const std::string& what) {
   std::printf("%s\n", what.c_str());
   return 0;
@@ -247,7 +349,9 @@ void add_surface_command(CLI::App& app, CommandSlot& slot) {
       progress.end(std::to_string(count_inside(mask)) + " lumen voxels");
       progress.begin("surface");
       geometry::SurfaceReport report;
-      const TriangleMesh surface = geometry::surface_from_mask(mask, cli->options.surface, &report);
+      geometry::SurfaceOptions surface_options = cli->options.surface;
+      if (cli->options.auto_edge) surface_options.target_edge_mm = auto_edge_mm(mask.spacing_mm);
+      const TriangleMesh surface = geometry::surface_from_mask(mask, surface_options, &report);
       geometry::MeshWriteOptions wo;
       wo.file_frame = cli->options.output_frame;
       geometry::write_mesh((*paths)[1], surface, wo);
@@ -373,8 +477,12 @@ void add_demo_command(CLI::App& app, CommandSlot& slot) {
       write_json(pipeline_out.file("summary.json"), products.summary);
       pipeline_out.commit();
 
+      // Insertions: from the trunk's end into each daughter branch, steered by the centerline.
+      ordered_json insertions = demo_insertions(phantom, products, staged, progress);
+
       ordered_json demo;
       demo["gwsim"] = "demo";
+      demo["insertions"] = insertions;
       demo["phantom"] = "phantom/phantom.json";
       demo["pipeline"] = "pipeline/summary.json";
       demo["quality_vs_phantom"] = quality;
@@ -384,7 +492,12 @@ void add_demo_command(CLI::App& app, CommandSlot& slot) {
       std::printf("demo: Dice %.3f, surface %.3f mm mean from the analytic wall, centerline %.3f mm mean from the axis\n",
                   quality["dice"].is_number() ? quality["dice"].get<double>() : -1.0,
                   quality["surface_to_analytic_wall_mm"]["mean"].get<double>(), axis.mean_mm);
-      std::printf("demo: outputs in %s (pipeline/render.png, pipeline/summary.json)\n", out->c_str());
+      for (const auto& ins : insertions)
+        std::printf("demo: insertion into the %s branch: %s, %.1f mm reached%s\n", ins["branch"].get<std::string>().c_str(),
+                    ins["reached_target"].get<bool>() ? "target reached" : "target not reached",
+                    ins["reached_depth_mm"].get<double>(),
+                    ins["verdict"] == "blocked" ? (" (" + ins["message"].get<std::string>() + ")").c_str() : "");
+      std::printf("demo: outputs in %s (pipeline/render.png, pipeline/summary.json, navigate-*/render.png)\n", out->c_str());
       return 0;
     };
   });

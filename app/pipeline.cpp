@@ -63,12 +63,12 @@ void PipelineCli::add_segmentation_to(CLI::App& cmd) {
 
 void PipelineCli::add_surface_to(CLI::App& cmd) {
   auto& surf = options.surface;
-  cmd.add_option("--edge", surf.target_edge_mm, "Surface target edge length (mm); 0: no remeshing")
-      ->check(CLI::Range(0.0, 100.0))
-      ->capture_default_str()
-      ->group("Surface");
-  cmd.add_option("--triangles", surf.target_triangles, "Aim at about this many triangles (overrides --edge)")
-      ->group("Surface");
+  edge_option = cmd.add_option("--edge", surf.target_edge_mm,
+                               "Surface target edge length (mm); 0: no remeshing; default: max(0.8, 1.2 x voxel size)")
+                    ->check(CLI::Range(0.0, 100.0))
+                    ->group("Surface");
+  triangles_option = cmd.add_option("--triangles", surf.target_triangles, "Aim at about this many triangles (overrides --edge)")
+                         ->group("Surface");
   cmd.add_option("--smoothing", surf.smoothing_sigma_voxels, "Gaussian smoothing of the mask (voxels)")
       ->check(CLI::Range(0.0, 5.0))
       ->capture_default_str()
@@ -128,6 +128,7 @@ void PipelineCli::finish() {
   if (!input_labels.empty()) options.input_labels = parse_label_rule(input_labels, "--input-labels");
   options.output_frame = geometry::parse_frame(frame, "--frame");
   options.render = !no_render;
+  options.auto_edge = !(edge_option && edge_option->count() > 0) && !(triangles_option && triangles_option->count() > 0);
   auto& refs = options.references;
   if (!truth_mask.empty()) {
     refs.mask = truth_mask;
@@ -141,6 +142,10 @@ void PipelineCli::finish() {
     refs.centerline = reference_centerline;
     refs.centerline_frame = geometry::parse_frame(reference_centerline_frame, "--reference-centerline-frame");
   }
+}
+
+double auto_edge_mm(const Eigen::Vector3d& spacing_mm) {
+  return std::max(0.8, 1.2 * std::cbrt(spacing_mm.prod()));
 }
 
 ordered_json surface_summary(const TriangleMesh& surface) {
@@ -257,7 +262,9 @@ PipelineProducts run_pipeline(const PipelineOptions& options, StagedOutput& out,
 
   progress.begin("surface");
   geometry::SurfaceReport surface_report;
-  products.surface = geometry::surface_from_mask(products.mask, options.surface, &surface_report);
+  geometry::SurfaceOptions surface_options = options.surface;
+  if (options.auto_edge) surface_options.target_edge_mm = auto_edge_mm(products.mask.spacing_mm);
+  products.surface = geometry::surface_from_mask(products.mask, surface_options, &surface_report);
   write_outputs_mesh(out, products.surface, options.output_frame);
   ordered_json surf_json = surface_summary(products.surface);
   surf_json["edge_length_mm"] = surface_report.edge_length_mm;

@@ -319,7 +319,10 @@ class Solver {
         bool blocked = false;
         for (int ls = 0; ls < o_.max_line_search_steps && !accepted; ++ls, alpha *= 0.5) {
           make_trial(P, alpha, stepped);
-          reproject(stepped, trial);
+          // Second-order correction first (lengths and working-set residuals at the trial point,
+          // same factorisation), so the sequential length re-projection hardly shifts the chain.
+          const bool corrected = o_.second_order_correction && correct(stepped, trial);
+          if (!corrected) reproject(stepped, trial);
           last_alpha_ = alpha;
           if (try_accept(trial, energy, viol, alpha, es_t, ws_t)) {
             accepted = true;
@@ -331,10 +334,13 @@ class Solver {
             blocked = true;
             break;
           }
-          if (o_.second_order_correction && correct(stepped, trial) && try_accept(trial, energy, viol, alpha, es_t, ws_t)) {
-            accepted = true;
-            last_alpha_ = -alpha;
-            break;
+          if (corrected) {
+            reproject(stepped, trial);
+            if (try_accept(trial, energy, viol, alpha, es_t, ws_t)) {
+              accepted = true;
+              last_alpha_ = -alpha;
+              break;
+            }
           }
           if (small) break;  // a step below tolerance that gains nothing: done
         }
