@@ -86,6 +86,7 @@ struct Navigator::Impl {
   std::vector<Eigen::Vector3d> p;
   std::vector<SegmentFrame> frames;
   std::vector<std::int32_t> subset;
+  std::vector<int> imprinted;  // body joints that inherited tip bend in the last shift()
   Guidewire saved;
 
   Impl(const TriangleMesh& wall, const Mask& lumen, const Centerline* cl, const NavigationOptions& o)
@@ -423,14 +424,13 @@ struct Navigator::Impl {
     return res;
   }
 
-  // Tip shape recovery: shaped-tip joints toward rest as far as the distal wire stays clear.
-  int recover_tip(Guidewire& w) {
-    int moved = 0;
+  // Moves joint j toward its rest angle as far as the distal wire stays clear (bisection).
+  // True when it moved.
+  bool relax_joint(Guidewire& w, int j) {
     const int n = w.segment_count();
-    for (int j = std::max(first_free_joint(w), 1); j < n; ++j) {
-      if (rest_bend_rad(w.properties, j) == 0.0) continue;
+    {
       const Eigen::Vector2d cur = w.joint_angles_rad[j], target = rest_angle(w, j);
-      if ((cur - target).norm() < 1e-6) continue;
+      if ((cur - target).norm() < 1e-6) return false;
       auto clear = [&](double s) {
         set_joint(w, j, cur + s * (target - cur));
         if (!range_clear(w, j, n - 1)) return false;
@@ -450,9 +450,23 @@ struct Navigator::Impl {
         good = lo;
       }
       set_joint(w, j, cur + good * (target - cur));
-      if (good > 0) ++moved;
+      return good > 0;
     }
+  }
+
+  // Tip shape recovery: shaped-tip joints toward rest as far as the distal wire stays clear.
+  int recover_tip(Guidewire& w) {
+    int moved = 0;
+    for (int j = std::max(first_free_joint(w), 1); j < w.segment_count(); ++j)
+      if (rest_bend_rad(w.properties, j) != 0.0 && relax_joint(w, j)) ++moved;
     return moved;
+  }
+  // Elastic recovery of the tip bend the body inherited in shift(), proximal first.
+  void relax_imprints(Guidewire& w) {
+    const int f = std::max(first_free_joint(w), 1);
+    for (int j : imprinted)
+      if (j >= f && j < w.segment_count()) relax_joint(w, j);
+    imprinted.clear();
   }
 
   // Detect and cancel every collision, proximal to distal; then tip recovery.
@@ -471,6 +485,7 @@ struct Navigator::Impl {
       ++st.cancellations;
       if (c.used_ap) ++st.ap_events, st.ap_joints_moved += c.ap_joints_moved;
     }
+    relax_imprints(w);
     if (opt.recover_tip_shape && w.properties.tip.shape != TipShape::Straight) st.tip_recoveries += recover_tip(w);
     w.joint_positions_mm = p;
     return true;
@@ -497,8 +512,32 @@ struct Navigator::Impl {
       const Eigen::Vector2d next_dev = i + 1 < n ? dev[i + 1] : Eigen::Vector2d::Zero();
       return (1 - t) * dev[i] + t * next_dev;
     };
+    // The rest shape along the old configuration, for the path a body joint inherits from the tip.
+    auto rest_field = [&](double s) -> Eigen::Vector2d {
+      if (s <= 0) return Eigen::Vector2d::Zero();
+      const double x = (s - sigma[0]) / l;
+      const int i = static_cast<int>(std::floor(x));
+      if (i < 1 || i >= n) return Eigen::Vector2d::Zero();
+      const double t = x - i;
+      const Eigen::Vector2d r1 = i + 1 < n ? rest_angle(w, i + 1) : Eigen::Vector2d::Zero();
+      return (1 - t) * rest_angle(w, i) + t * r1;
+    };
     std::vector<Eigen::Vector2d> next(n, Eigen::Vector2d::Zero());
-    for (int i = 1; i < n; ++i) next[i] = field(sigma[i] + delta);
+    imprinted.clear();
+    for (int i = 1; i < n; ++i) {
+      next[i] = field(sigma[i] + delta);
+      // Follow-the-leader for the body: a straight joint that moves into the place the shaped tip
+      // had takes the path the tip drew there (its rest bend included), so a tip that points into
+      // a side branch leads the body in after it. Elastic recovery (relax_imprints) then takes
+      // back as much of it as the wall allows: in a free lumen the body straightens again.
+      if (rest_bend_rad(w.properties, i) == 0.0 && sigma[i] + delta > 0) {
+        const Eigen::Vector2d inherited = rest_field(sigma[i] + delta);
+        if (inherited.squaredNorm() > 0) {
+          next[i] += inherited;
+          imprinted.push_back(i);
+        }
+      }
+    }
     w.insertion_depth_mm = std::clamp(w.insertion_depth_mm + delta, 0.0, wire_length_mm(w.properties));
     for (int i = 1; i < n; ++i) {
       if (joint_arclength_mm(w, i) <= 1e-9) {

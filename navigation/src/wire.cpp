@@ -176,6 +176,26 @@ Eigen::Vector2d rest_angle(const Guidewire& w, int joint) {
   return {-b * std::sin(w.twist_rad), b * std::cos(w.twist_rad)};
 }
 
+double twist_toward(const Guidewire& w, const Eigen::Vector3d& target) {
+  if (!target.allFinite()) throw InvalidInputError("target_direction", "must be finite");
+  const int n = w.segment_count();
+  int first = -1;
+  for (int j = 1; j < n && first < 0; ++j)
+    if (rest_bend_rad(w.properties, j) != 0.0) first = j;
+  if (first < 0) return 0.0;
+  std::vector<SegmentFrame> frames;
+  forward_kinematics(w, &frames);
+  const SegmentFrame& f = frames[first - 1];
+  // At twist phi the rest rotation vector b(-sin phi e1 + cos phi e2) swings t toward
+  // cos phi e1 + sin phi e2 (see rest_angle).
+  const double x = target.dot(f.col(0)), y = target.dot(f.col(1));
+  if (std::hypot(x, y) < 1e-12 * std::max(1.0, target.norm())) return 0.0;
+  double d = std::atan2(y, x) - w.twist_rad;
+  d = std::remainder(d, 2 * std::numbers::pi);
+  if (d <= -std::numbers::pi) d += 2 * std::numbers::pi;
+  return d;
+}
+
 std::vector<double> joint_energies(const Guidewire& w) {
   std::vector<double> e(w.segment_count(), 0.0);
   for (int i = 1; i < w.segment_count(); ++i)

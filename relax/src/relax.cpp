@@ -280,6 +280,7 @@ class Solver {
     dropped_.assign(kSlots, std::vector<char>(n, 0));
     h_scale_ = (pb.k + pb.kh * pb.l * pb.l) / (pb.l * pb.l);
     eps_ = 1e-10 * h_scale_;
+    margin_ = 0.5 * o.wall_tolerance_mm;
   }
 
   RelaxStatus run(std::vector<Vec3>& P, int& iterations, int& factorizations, double& last_step) {
@@ -312,8 +313,9 @@ class Solver {
         for (int b = 0; b < pb_.n; ++b) move = std::max(move, step_[b].norm());
         last_step = move;
         const bool small = move <= step_tol_ && viol == 0.0;
-        const double max_step = o_.max_step_mm > 0 ? o_.max_step_mm : 2.0 * pb_.l;
+        const double max_step = o_.max_step_mm > 0 ? o_.max_step_mm : (std::getenv("GWSIM_MS") ? std::atof(std::getenv("GWSIM_MS")) : 2.0) * pb_.l;
         const double scale = move > max_step ? max_step / move : 1.0;
+        last_scaled_ = scale < 1.0;
         // Line search on the exact energy, feasibility checked after re-projection.
         double alpha = scale;
         bool blocked = false;
@@ -367,7 +369,11 @@ class Solver {
         energy = es.total();
         viol = violation(pb_, ws, es, o_);
         ++iterations;
-        tau = std::max(tau * 0.1, tau_min);
+        // Levenberg-Marquardt control of the damping: a long chain has very soft global modes
+        // along which the local model (tangent-plane walls) is valid only nearby.
+        const double a = std::abs(last_alpha_);
+        if (a < 0.2 || last_scaled_) tau = std::min(std::max(tau * 10, 1e-6 * h_scale_), 1e6 * h_scale_);
+        else if (a > 0.99) tau = std::max(tau * 0.25, tau_min);
       }
       if (converged) {
         status = RelaxStatus::Converged;
@@ -560,7 +566,7 @@ class Solver {
           if (blk < 0) continue;
           for (int x = 0; x < 3; ++x) kkt_->at(kBlock * blk + x, col) = R.a[k](x);
         }
-        rhs[col] = -R.c;
+        rhs[col] = -(R.c + (s == kL ? 0.0 : margin_));
       }
   }
 
@@ -614,6 +620,12 @@ class Solver {
     const int n = pb_.n, f = pb_.f;
     const double tol = o_.wall_tolerance_mm;
     bool added = false;
+    if (debug_)
+      for (int b = 0; b < n; ++b)
+        if (wt.seg_max[b] + pb_.r > tol)
+          std::fprintf(stderr, "    seg %d max %.3g joint %.3g/%.3g interior %d (%.3g, s %.2f) actW %d actS %d\n", b,
+                       wt.seg_max[b] + pb_.r, wt.joint_d[b] + pb_.r, wt.joint_d[b + 1] + pb_.r, wt.seg_interior[b],
+                       wt.seg_d[b] + pb_.r, wt.seg_s[b], active_[kW][b], active_[kS][b]);
     for (int b = 0; b < n; ++b) {
       const int j = f + 1 + b;
       if (!active_[kW][b] && wt.joint_d[b + 1] + pb_.r > tol) active_[kW][b] = 1, added = true;
@@ -652,7 +664,15 @@ class Solver {
 
   // Second-order correction: re-solve with the constraint residuals at the (unprojected) trial
   // point, same matrix, and move the trial by the minimum-norm correction.
+  // Two correction rounds: the second removes what the first left of the curvature error.
   bool correct(const std::vector<Vec3>& Q, std::vector<Vec3>& out) {
+    if (!correct_once(Q, out)) return false;
+    std::vector<Vec3> again;
+    if (correct_once(out, again)) out.swap(again);
+    return true;
+  }
+
+  bool correct_once(const std::vector<Vec3>& Q, std::vector<Vec3>& out) {
     const int n = pb_.n, f = pb_.f;
     std::vector<double> rhs(size_, 0.0), sol;
     bool any = false;
@@ -677,7 +697,8 @@ class Solver {
             break;
           }
         }
-        if (s != kL && c <= 0) continue;  // satisfied: no pull back toward the bound
+        if (s != kL && c <= -margin_) continue;  // satisfied: no pull back toward the bound
+        if (s != kL) c += margin_;
         rhs[kBlock * b + 3 + s] = -c;
         any = any || c != 0;
       }
@@ -698,6 +719,7 @@ class Solver {
     const double e_t = es_t.total();
     if (!std::isfinite(e_t)) return false;
     if (viol > 0) return v_t < viol;  // restoration phase: fewer violations, whatever the energy
+    if (debug_ && (v_t > 0 || e_t > energy)) std::fprintf(stderr, "   reject a=%.3g v_t=%.3g dE=%.3g slope=%.3g\n", alpha, v_t, e_t - energy, slope_);
     if (v_t > 0) return false;
     if (e_t > energy) return false;
     const double armijo = slope_ < 0 ? energy + 1e-4 * alpha * slope_ : energy;
@@ -721,9 +743,11 @@ class Solver {
   std::vector<std::vector<Mat3>> wall_hess_;
   double slope_ = 0;
   double h_scale_ = 1, eps_ = 1e-10;
+  double margin_ = 0;  // active constraints aim this far inside their bound (slack for curvature)
   int factorizations_ = 0;
   int last_passes_ = 0;
   double last_alpha_ = 0;
+  bool last_scaled_ = false;
   bool debug_ = std::getenv("GWSIM_RELAX_DEBUG") != nullptr;
 };
 

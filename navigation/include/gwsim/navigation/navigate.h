@@ -9,7 +9,11 @@
 //     takes the angle that the old configuration had at its new arclength past P0 (linear
 //     interpolation between joints; 0 in the sheath and at the tip, a free end without bending
 //     moment), so the body keeps the path it had and only the tip explores; the rest shape
-//     travels with the material; angles are then clamped to theta_max;
+//     travels with the material; a straight body joint moving into the place of the shaped tip
+//     inherits the tip's bend there (the body follows the tip's path, so a tip pointing into a
+//     side branch leads the wire in), and after cancellation that inherited bend relaxes back
+//     toward straight as far as the distal wire stays clear (elastic recovery); angles are
+//     then clamped to theta_max;
 //  2. detects collisions segment by segment from the proximal end (the chosen backend);
 //  3. cancels each collision of segment n (section 1.4): candidate end points P on the sphere of
 //     radius l about C = p_n (end of segment n-1), in polar rings of `ring_step_rad` about the

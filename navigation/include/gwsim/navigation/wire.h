@@ -143,6 +143,14 @@ Eigen::Vector2d rest_angle(const Guidewire& wire, int joint);
 /// Rest angle before twist (twist 0): the tip bends toward +e1 (theta_y > 0).
 double rest_bend_rad(const WireProperties& properties, int joint);
 
+/// Twist (rad, in (-pi, pi], to pass to Navigator::twist) that turns the shaped tip's rest bend
+/// toward `target_direction` (world; only its part _|_ to the segment before the tip counts).
+/// The tip's bend plane is measured in the frame of the last segment before the first shaped
+/// joint, as the wire lies now; the resulting rotation is exact when that segment does not move
+/// while twisting (the tip is free). 0 for a straight tip, a zero-length target or a target along
+/// that segment. Throws InvalidInputError for a non-finite target.
+double twist_toward(const Guidewire& wire, const Eigen::Vector3d& target_direction);
+
 /// E_i = 1/2 k |theta_i - rest_i|^2 for i = 0..N-1 ([0] is 0), N*mm.
 std::vector<double> joint_energies(const Guidewire& wire);
 /// Sum of joint_energies (N*mm).

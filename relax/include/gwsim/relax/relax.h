@@ -146,7 +146,8 @@ struct RelaxOptions {
   int max_iterations = -1;             ///< SQP iterations; < 0: home_springs.max_iterations
   double step_tolerance_mm = -1.0;     ///< converged when the full step moves no joint more than this;
                                        ///< < 0: home_springs.tolerance_mm
-  double wall_tolerance_mm = 1e-6;     ///< accepted approach past r to the wall (mm)
+  double wall_tolerance_mm = 1e-5;     ///< accepted approach past r to the wall (mm); contacts aim at half
+                                       ///< of it inside r
   double angle_tolerance_rad = 1e-9;   ///< accepted bend past theta_max (rad)
   double max_step_mm = -1.0;           ///< cap on one step's largest joint move; < 0: 2 * l
   int max_active_set_iterations = 10;  ///< primal-dual active-set passes per iteration
