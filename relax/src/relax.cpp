@@ -313,7 +313,7 @@ class Solver {
         for (int b = 0; b < pb_.n; ++b) move = std::max(move, step_[b].norm());
         last_step = move;
         const bool small = move <= step_tol_ && viol == 0.0;
-        const double max_step = o_.max_step_mm > 0 ? o_.max_step_mm : (std::getenv("GWSIM_MS") ? std::atof(std::getenv("GWSIM_MS")) : 2.0) * pb_.l;
+        const double max_step = o_.max_step_mm > 0 ? o_.max_step_mm : 0.5 * pb_.l;
         const double scale = move > max_step ? max_step / move : 1.0;
         last_scaled_ = scale < 1.0;
         // Line search on the exact energy, feasibility checked after re-projection.

@@ -140,7 +140,7 @@ class Nlp final : public Ipopt::TNLP {
     std::size_t k = 0;
     for (const Con& C : cons_) {
       for (const auto& [joint, weight] : terms(C)) {
-        Vec3 v;
+        Vec3 v = Vec3::Zero();
         switch (C.kind) {
           case kLength: v = 2 * weight * (P_[C.i + 1] - P_[C.i]); break;
           case kWall: {
@@ -179,7 +179,7 @@ class Nlp final : public Ipopt::TNLP {
       const double lam = lambda[c];
       if (lam == 0.0) continue;
       const auto t = terms(C);
-      Mat3 H;
+      Mat3 H = Mat3::Zero();
       switch (C.kind) {
         case kLength: H = 2 * lam * Mat3::Identity(); break;
         case kWall: H = lam * wall_.hessian(point(C)); break;

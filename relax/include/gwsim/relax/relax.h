@@ -149,7 +149,7 @@ struct RelaxOptions {
   double wall_tolerance_mm = 1e-5;     ///< accepted approach past r to the wall (mm); contacts aim at half
                                        ///< of it inside r
   double angle_tolerance_rad = 1e-9;   ///< accepted bend past theta_max (rad)
-  double max_step_mm = -1.0;           ///< cap on one step's largest joint move; < 0: 2 * l
+  double max_step_mm = -1.0;           ///< cap on one step's largest joint move; < 0: l / 2
   int max_active_set_iterations = 10;  ///< primal-dual active-set passes per iteration
   int max_line_search_steps = 12;      ///< step halvings before a Levenberg retry
   bool second_order_correction = true; ///< re-solve with the trial point's wall residuals
