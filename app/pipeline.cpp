@@ -269,6 +269,9 @@ PipelineProducts run_pipeline(const PipelineOptions& options, StagedOutput& out,
   ordered_json surf_json = surface_summary(products.surface);
   surf_json["edge_length_mm"] = surface_report.edge_length_mm;
   surf_json["mask_components"] = surface_report.mask_components;
+  surf_json["stage_s"] = {{"preprocess", surface_report.seconds_preprocess},
+                          {"mesh3", surface_report.seconds_mesh3},
+                          {"remesh", surface_report.seconds_remesh}};
   if (options.references.surface) {
     geometry::MeshReadOptions ro;
     ro.file_frame = options.references.surface_frame;
