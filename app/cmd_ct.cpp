@@ -195,36 +195,62 @@ ordered_json demo_insertions(const segmentation::Phantom& phantom, const Pipelin
     run.wire.tip.angle_rad = 45.0 * std::numbers::pi / 180.0;
     run.wire.tip.segments = 3;
     // Push to the bifurcation, twist the tip toward the branch, push on to about 4 mm short of
-    // the target end. The twist that points the tip into the branch is not known in advance (the
-    // tip's frame is carried along the bent wire), so the demo tries eighth turns as a physician
-    // would, and keeps the first that reaches the target.
+    // the target end. The twist comes from the wire as it lies at the fork (twist_toward: the
+    // tip's frame is carried along the bent wire); when that does not reach the target, nearby
+    // twists are tried, as a physician would.
     const double inset = (run.entry.point_mm - centerline.nodes[entry_node].position_mm).norm();
     double trunk = 0.0;
-    for (const auto& o : centerline.branches)
-      if (o.nodes.front() == entry_node || o.nodes.back() == entry_node) trunk += centerline.branch_length_mm(&o - centerline.branches.data());
+    for (std::size_t o = 0; o < centerline.branches.size(); ++o)
+      if (centerline.branches[o].nodes.front() == entry_node || centerline.branches[o].nodes.back() == entry_node)
+        trunk += centerline.branch_length_mm(o);
     const double to_bifurcation = std::max(0.0, trunk - inset - 3.0);
     const double total = std::min(trunk + centerline.branch_length_mm(bi) - inset - 4.0, wire_length_mm(run.wire) - 1.0);
     run.navigation.target_branch = static_cast<int>(bi);
     run.label = "demo: into the " + name + " branch";
+    // A point 5 mm into the target branch from its bifurcation end.
+    const bool starts_at_fork = branch.nodes.back() == far_end;
+    const std::size_t k = std::min<std::size_t>(branch.nodes.size() - 1, 10);  // 10 nodes: 5 mm at the default step
+    const CenterlineNode& aim = centerline.nodes[starts_at_fork ? branch.nodes[k] : branch.nodes[branch.nodes.size() - 1 - k]];
     const fs::path folder = staged.file("navigate-" + name);
     std::optional<NavigateOutcome> kept;
     double kept_twist_deg = 0;
     bool reached = false;
-    for (double twist_deg : {0.0, 45.0, 90.0, 135.0, 180.0, 225.0, 270.0, 315.0}) {
-      run.commands = {{navigation::WireCommand::Kind::Push, to_bifurcation},
-                      {navigation::WireCommand::Kind::Twist, twist_deg * std::numbers::pi / 180.0},
-                      {navigation::WireCommand::Kind::Push, total - to_bifurcation}};
-      progress.note("insertion into the " + name + " branch, twist " + std::to_string(static_cast<int>(twist_deg)) + " deg");
-      StagedOutput nav_out(folder);
-      auto outcome = run_navigation(vessel, run, nav_out, progress);
-      const auto& tip = outcome.result.wire.joint_positions_mm.back();
-      reached = !outcome.result.blocked && nearest_point(centerline, tip).branch == static_cast<int>(bi) &&
-                (tip - centerline.nodes[far_end].position_mm).norm() < 12.0;
-      if (reached || twist_deg == 315.0) {
-        nav_out.commit();
-        kept = std::move(outcome);
-        kept_twist_deg = twist_deg;
-        break;
+    const double deg = std::numbers::pi / 180.0;
+    // Where to twist: at the fork or a little before it; which twist: toward the branch, then
+    // neighbours of that.
+    const double twist_at[] = {to_bifurcation, to_bifurcation - 5.0, to_bifurcation - 8.0};
+    const double offsets_deg[] = {0.0, 45.0, -45.0, 90.0, -90.0};
+    for (std::size_t a = 0; a < std::size(twist_at) && !reached; ++a) {
+      const double at = std::max(0.0, twist_at[a]);
+      double twist_star = 0.0;
+      {
+        navigation::Navigator probe(vessel.wall, vessel.lumen, &centerline, run.navigation);
+        auto wire = navigation::make_guidewire(run.wire, run.entry.point_mm, run.entry.direction, 0.0);
+        probe.settle(wire);
+        probe.push(wire, at);
+        twist_star = navigation::twist_toward(wire, aim.position_mm - wire.joint_positions_mm.back());
+      }
+      for (double offset_deg : offsets_deg) {
+        const double twist = twist_star + offset_deg * deg;
+        run.commands = {{navigation::WireCommand::Kind::Push, at},
+                        {navigation::WireCommand::Kind::Twist, twist},
+                        {navigation::WireCommand::Kind::Push, total - at}};
+        StagedOutput nav_out(folder);
+        Progress quiet(true);
+        auto outcome = run_navigation(vessel, run, nav_out, quiet);
+        const auto& tip = outcome.result.wire.joint_positions_mm.back();
+        reached = !outcome.result.blocked && nearest_point(centerline, tip).branch == static_cast<int>(bi) &&
+                  (tip - centerline.nodes[far_end].position_mm).norm() < 12.0;
+        const bool last = a + 1 == std::size(twist_at) && offset_deg == offsets_deg[std::size(offsets_deg) - 1];
+        if (reached || last) {
+          nav_out.commit();
+          kept = std::move(outcome);
+          kept_twist_deg = twist / deg;
+          progress.note("insertion into the " + name + " branch: twist " +
+                        std::to_string(static_cast<int>(std::lround(kept_twist_deg))) + " deg after " +
+                        std::to_string(static_cast<int>(std::lround(at))) + " mm" + (reached ? ", reached" : ", not reached"));
+          break;
+        }
       }
     }
     const auto& tip = kept->result.wire.joint_positions_mm.back();
@@ -350,7 +376,7 @@ void add_surface_command(CLI::App& app, CommandSlot& slot) {
       progress.begin("surface");
       geometry::SurfaceReport report;
       geometry::SurfaceOptions surface_options = cli->options.surface;
-      if (cli->options.auto_edge) surface_options.target_edge_mm = auto_edge_mm(mask.spacing_mm);
+      if (cli->options.auto_edge) surface_options.target_edge_mm = geometry::edge_for_spacing_mm(mask.spacing_mm);
       const TriangleMesh surface = geometry::surface_from_mask(mask, surface_options, &report);
       geometry::MeshWriteOptions wo;
       wo.file_frame = cli->options.output_frame;

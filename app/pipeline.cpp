@@ -144,10 +144,6 @@ void PipelineCli::finish() {
   }
 }
 
-double auto_edge_mm(const Eigen::Vector3d& spacing_mm) {
-  return std::max(0.8, 1.2 * std::cbrt(spacing_mm.prod()));
-}
-
 ordered_json surface_summary(const TriangleMesh& surface) {
   const MeshTopology topo = analyze_topology(surface);
   const Box3 box = bounding_box(surface);
@@ -263,7 +259,7 @@ PipelineProducts run_pipeline(const PipelineOptions& options, StagedOutput& out,
   progress.begin("surface");
   geometry::SurfaceReport surface_report;
   geometry::SurfaceOptions surface_options = options.surface;
-  if (options.auto_edge) surface_options.target_edge_mm = auto_edge_mm(products.mask.spacing_mm);
+  if (options.auto_edge) surface_options.target_edge_mm = geometry::edge_for_spacing_mm(products.mask.spacing_mm);
   products.surface = geometry::surface_from_mask(products.mask, surface_options, &surface_report);
   write_outputs_mesh(out, products.surface, options.output_frame);
   ordered_json surf_json = surface_summary(products.surface);

@@ -34,8 +34,8 @@ struct PipelineOptions {
   std::optional<segmentation::LabelMaskOptions> input_labels;
   segmentation::SegmentationOptions segmentation;
   geometry::SurfaceOptions surface;
-  /// Choose the surface edge length from the voxel size: max(0.8 mm, 1.2 x the geometric mean
-  /// spacing). Meshing finer than the voxels adds triangles (and time) but no information.
+  /// Choose the surface edge length from the voxel size (geometry::edge_for_spacing_mm) unless
+  /// --edge or --triangles is given.
   bool auto_edge = true;
   geometry::CenterlineOptions centerline;
   geometry::Frame output_frame = geometry::Frame::LPS;  ///< frame of the mesh/centerline files
@@ -88,9 +88,6 @@ struct PipelineCli {
   /// Resolves the text forms into `options`; throws InvalidInputError naming the option.
   void finish();
 };
-
-/// The surface edge length the pipeline uses for a mask of this spacing when none is given (mm).
-double auto_edge_mm(const Eigen::Vector3d& spacing_mm);
 
 /// Parses a label rule: "nonzero", "levelset" (value < 0 inside) or a list of labels "1,2".
 segmentation::LabelMaskOptions parse_label_rule(const std::string& text, const std::string& field);

@@ -50,7 +50,9 @@ ordered_json run_stages(const std::function<gwsim::ImageVolume()>& load, const g
   j["mask_voxels"] = segmented.voxels;
   t0 = Clock::now();
   gwsim::geometry::SurfaceReport sr;
-  const auto surface = gwsim::geometry::surface_from_mask(segmented.mask, {}, &sr);
+  gwsim::geometry::SurfaceOptions so;  // as `gwsim pipeline` meshes by default
+  so.target_edge_mm = gwsim::geometry::edge_for_spacing_mm(segmented.mask.spacing_mm);
+  const auto surface = gwsim::geometry::surface_from_mask(segmented.mask, so, &sr);
   j["surface_s"] = seconds_since(t0);
   j["triangles"] = surface.faces.size();
   t0 = Clock::now();

@@ -172,7 +172,11 @@ TriangleMesh surface_from_mask(const Mask& mask, const SurfaceOptions& options, 
   double edge_mm = options.target_edge_mm;
   const double facet_size =
       options.facet_size_mm > 0 ? options.facet_size_mm : (edge_mm > 0 ? 0.75 * edge_mm : min_spacing);
-  const double facet_distance = options.facet_distance_mm > 0 ? options.facet_distance_mm : 0.1 * min_spacing;
+  // The approximation distance follows the facet size as well as the voxels: on fine grids a
+  // tenth of a voxel chases sub-voxel ripples of the smoothed mask with far more facets than the
+  // remeshing keeps (a 512x512x400 grid at 0.24 mm took minutes).
+  const double facet_distance =
+      options.facet_distance_mm > 0 ? options.facet_distance_mm : std::max(0.1 * min_spacing, facet_size / 15.0);
   std::vector<detail::IsoSeed> seeds;
   {
     const double cell = 2.0 * facet_size;
@@ -267,6 +271,10 @@ TriangleMesh surface_from_mask(const Mask& mask, const SurfaceOptions& options, 
   rep.seconds_total = seconds_since(t_start);
   if (report) *report = rep;
   return mesh;
+}
+
+double edge_for_spacing_mm(const Eigen::Vector3d& spacing_mm) {
+  return std::max(0.8, 1.2 * std::cbrt(spacing_mm.prod()));
 }
 
 }  // namespace gwsim::geometry

@@ -5,6 +5,8 @@
 #include <gwsim/core/mesh.h>
 #include <gwsim/core/volume.h>
 
+#include <Eigen/Core>
+
 #include <cstddef>
 #include <cstdint>
 
@@ -39,6 +41,10 @@ struct SurfaceOptions {
   std::size_t max_mesh_vertices = 3'000'000;
   std::uint32_t random_seed = 1;  ///< Mesh_3 is randomised; fixed seed = reproducible output
 };
+
+/// A remeshing edge length suited to a mask of this voxel size (mm): max(0.8, 1.2 x the
+/// geometric mean spacing). Meshing finer than the voxels adds triangles and time, not detail.
+double edge_for_spacing_mm(const Eigen::Vector3d& spacing_mm);
 
 /// What surface_from_mask built.
 struct SurfaceReport {
