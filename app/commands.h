@@ -23,5 +23,6 @@ void add_centerline_command(CLI::App& app, CommandSlot& slot);
 void add_pipeline_command(CLI::App& app, CommandSlot& slot);
 void add_demo_command(CLI::App& app, CommandSlot& slot);
 void add_navigate_command(CLI::App& app, CommandSlot& slot);
+void add_reproduce_command(CLI::App& app, CommandSlot& slot);  // app/cmd_reproduce.cpp
 
 }  // namespace gwsim::app

@@ -30,6 +30,7 @@ int main(int argc, char** argv) {
   app::add_pipeline_command(app, slot);
   app::add_navigate_command(app, slot);
   app::add_demo_command(app, slot);
+  app::add_reproduce_command(app, slot);
 
   try {
     app.parse(argc, argv);

@@ -7,7 +7,13 @@
 
 #include <Eigen/Geometry>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <limits>
+#include <unordered_map>
+#include <utility>
+#include <vector>
 
 namespace gwsim::relax {
 
@@ -98,9 +104,115 @@ double MeshWallDistance::evaluate(const Eigen::Vector3d& p, Eigen::Vector3d* gra
 }
 
 // ---------------------------------------------------------------------------------------------
+// The relaxation queries thousands of points per iteration, all within about one lumen radius of
+// the centerline. A uniform grid of cell size h >= the largest radius answers those exactly from
+// the 27 cells around the query (any segment point within h of p lies in them); farther points
+// fall back to the AABB tree.
 struct CenterlineWallDistance::Impl {
   geometry::CenterlineIndex index;
-  explicit Impl(const Centerline& c) : index(c) {}
+  struct Segment {
+    Eigen::Vector3d a, e;  // start, end - start
+    double inv_len2 = 0;   // 1 / |e|^2 (0 for a degenerate segment)
+    double r0 = 0, r1 = 0;
+  };
+  std::vector<Segment> segments;
+  double h = 1, inv_h = 1;
+  Eigen::Vector3d origin{0, 0, 0};
+  std::unordered_map<std::uint64_t, std::pair<int, int>> cells;  // key -> range in cell_segments
+  std::vector<int> cell_segments;
+
+  static std::uint64_t key(long x, long y, long z) {
+    return (static_cast<std::uint64_t>(x & 0x1FFFFF) << 42) | (static_cast<std::uint64_t>(y & 0x1FFFFF) << 21) |
+           static_cast<std::uint64_t>(z & 0x1FFFFF);
+  }
+  long cell(double v, int axis) const { return static_cast<long>(std::floor((v - origin(axis)) * inv_h)); }
+
+  explicit Impl(const Centerline& c) : index(c) {
+    double r_max = 0;
+    Eigen::Vector3d lo = Eigen::Vector3d::Constant(std::numeric_limits<double>::infinity());
+    for (const auto& n : c.nodes) r_max = std::max(r_max, n.radius_mm), lo = lo.cwiseMin(n.position_mm);
+    h = std::max(1.25 * r_max, 1e-3);
+    inv_h = 1.0 / h;
+    origin = lo - Eigen::Vector3d::Constant(2 * h);
+    for (const auto& b : c.branches)
+      for (std::size_t s = 0; s + 1 < b.nodes.size(); ++s) {
+        const auto& n0 = c.nodes[b.nodes[s]];
+        const auto& n1 = c.nodes[b.nodes[s + 1]];
+        Segment g;
+        g.a = n0.position_mm;
+        g.e = n1.position_mm - n0.position_mm;
+        const double l2 = g.e.squaredNorm();
+        g.inv_len2 = l2 > 0 ? 1.0 / l2 : 0.0;
+        g.r0 = n0.radius_mm;
+        g.r1 = n1.radius_mm;
+        segments.push_back(g);
+      }
+    // Bounds of the grid index (21 bits per axis); beyond them only the AABB tree is used.
+    std::vector<std::pair<std::uint64_t, int>> entries;
+    for (int i = 0; i < static_cast<int>(segments.size()); ++i) {
+      const Segment& g = segments[i];
+      const Eigen::Vector3d p0 = g.a.cwiseMin(g.a + g.e), p1 = g.a.cwiseMax(g.a + g.e);
+      const long x0 = cell(p0.x(), 0), x1 = cell(p1.x(), 0), y0 = cell(p0.y(), 1), y1 = cell(p1.y(), 1);
+      const long z0 = cell(p0.z(), 2), z1 = cell(p1.z(), 2);
+      if (x1 >= (1L << 20) || y1 >= (1L << 20) || z1 >= (1L << 20) ||
+          (x1 - x0 + 1) * (y1 - y0 + 1) * (z1 - z0 + 1) > 4096) {
+        grid_ok = false;
+        break;
+      }
+      for (long x = x0; x <= x1; ++x)
+        for (long y = y0; y <= y1; ++y)
+          for (long z = z0; z <= z1; ++z) entries.emplace_back(key(x, y, z), i);
+    }
+    if (!grid_ok) return;
+    std::sort(entries.begin(), entries.end());
+    cell_segments.reserve(entries.size());
+    for (std::size_t k = 0; k < entries.size();) {
+      std::size_t m = k;
+      while (m < entries.size() && entries[m].first == entries[k].first) cell_segments.push_back(entries[m++].second);
+      cells.emplace(entries[k].first, std::make_pair(static_cast<int>(k), static_cast<int>(m)));
+      k = m;
+    }
+  }
+  bool grid_ok = true;
+
+  struct Near {
+    double dist = std::numeric_limits<double>::infinity();
+    double radius = 0;
+    Eigen::Vector3d diff{0, 0, 0};
+    Eigen::Vector3d axis{0, 0, 0};  // unit segment direction when the nearest point is interior
+    bool interior = false;
+  };
+
+  // Nearest centerline point from the grid; false when it cannot be certified (use the tree).
+  bool nearest(const Eigen::Vector3d& p, Near& out) const {
+    if (!grid_ok) return false;
+    const long cx = cell(p.x(), 0), cy = cell(p.y(), 1), cz = cell(p.z(), 2);
+    if (cx < 1 || cy < 1 || cz < 1 || cx >= (1L << 20) || cy >= (1L << 20) || cz >= (1L << 20)) return false;
+    double best2 = std::numeric_limits<double>::infinity();
+    int best = -1;
+    double best_t = 0;
+    for (long x = cx - 1; x <= cx + 1; ++x)
+      for (long y = cy - 1; y <= cy + 1; ++y)
+        for (long z = cz - 1; z <= cz + 1; ++z) {
+          const auto it = cells.find(key(x, y, z));
+          if (it == cells.end()) continue;
+          for (int k = it->second.first; k < it->second.second; ++k) {
+            const int i = cell_segments[k];
+            const Segment& g = segments[i];
+            const double t = std::clamp((p - g.a).dot(g.e) * g.inv_len2, 0.0, 1.0);
+            const double d2 = (p - g.a - t * g.e).squaredNorm();
+            if (d2 < best2 || (d2 == best2 && i < best)) best2 = d2, best = i, best_t = t;
+          }
+        }
+    if (best < 0 || best2 > h * h) return false;
+    const Segment& g = segments[best];
+    out.diff = p - (g.a + best_t * g.e);
+    out.dist = std::sqrt(best2);
+    out.radius = (1 - best_t) * g.r0 + best_t * g.r1;
+    out.interior = best_t > 0 && best_t < 1 && g.inv_len2 > 0;
+    if (out.interior) out.axis = g.e * std::sqrt(g.inv_len2);
+    return true;
+  }
 };
 
 CenterlineWallDistance::CenterlineWallDistance(const Centerline& centerline) {
@@ -115,11 +227,27 @@ CenterlineWallDistance::CenterlineWallDistance(CenterlineWallDistance&&) noexcep
 CenterlineWallDistance& CenterlineWallDistance::operator=(CenterlineWallDistance&&) noexcept = default;
 
 double CenterlineWallDistance::evaluate(const Eigen::Vector3d& p, Eigen::Vector3d* gradient) const {
+  Impl::Near n;
+  if (impl_->nearest(p, n)) {
+    if (gradient) *gradient = n.dist > 1e-12 ? Eigen::Vector3d(n.diff / n.dist) : Eigen::Vector3d::Zero();
+    return n.dist - n.radius;
+  }
   const CenterlinePoint c = impl_->index.nearest(p);
   const Eigen::Vector3d diff = p - c.position_mm;
   const double dist = diff.norm();
   if (gradient) *gradient = dist > 1e-12 ? Eigen::Vector3d(diff / dist) : Eigen::Vector3d::Zero();
   return dist - c.radius_mm;
+}
+
+Eigen::Matrix3d CenterlineWallDistance::hessian(const Eigen::Vector3d& p) const {
+  Impl::Near n;
+  if (!impl_->nearest(p, n)) return WallDistance::hessian(p);
+  if (n.dist < 1e-9) return Eigen::Matrix3d::Zero();
+  // Distance to a line (nearest point inside a segment) or to a point (a node).
+  const Eigen::Vector3d g = n.diff / n.dist;
+  Eigen::Matrix3d H = Eigen::Matrix3d::Identity() - g * g.transpose();
+  if (n.interior) H -= n.axis * n.axis.transpose();
+  return H / n.dist;
 }
 
 }  // namespace gwsim::relax

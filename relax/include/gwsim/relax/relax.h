@@ -123,7 +123,9 @@ class MeshWallDistance final : public WallDistance {
 };
 
 /// Signed distance to a tube around a centerline: |p - c(p)| - radius(c(p)), c(p) the nearest
-/// centerline point (geometry::CenterlineIndex), radius interpolated from the nodes. Exact for a
+/// centerline point, radius interpolated from the nodes. Points within 1.25 max radius of the
+/// centerline are answered from a uniform grid of segments, farther ones by
+/// geometry::CenterlineIndex. Exact for a
 /// constant-radius tube; the gradient ignores the radius slope of tapering vessels.
 class CenterlineWallDistance final : public WallDistance {
  public:
@@ -134,6 +136,8 @@ class CenterlineWallDistance final : public WallDistance {
   CenterlineWallDistance& operator=(CenterlineWallDistance&&) noexcept;
 
   double evaluate(const Eigen::Vector3d& p_mm, Eigen::Vector3d* gradient) const override;
+  /// Closed form: (I - g g^T - a a^T) / |p - c| near a segment (axis a), without a a^T near a node.
+  Eigen::Matrix3d hessian(const Eigen::Vector3d& p_mm) const override;
 
  private:
   struct Impl;
