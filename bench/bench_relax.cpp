@@ -92,7 +92,7 @@ void BM_RelaxIpopt(benchmark::State& state) {
 
 }  // namespace
 
-BENCHMARK(BM_RelaxGwsim)->Arg(50)->Arg(100)->Arg(500)->Arg(1000)->Unit(benchmark::kMillisecond);
-BENCHMARK(BM_RelaxIpopt)->Arg(50)->Arg(100)->Arg(500)->Unit(benchmark::kMillisecond)->Iterations(1);
+BENCHMARK(BM_RelaxGwsim)->Arg(50)->Arg(100)->Arg(300)->Arg(500)->Arg(1000)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_RelaxIpopt)->Arg(50)->Arg(100)->Arg(300)->Arg(500)->Unit(benchmark::kMillisecond)->Iterations(1);
 
 BENCHMARK_MAIN();

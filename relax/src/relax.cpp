@@ -210,6 +210,20 @@ void eval_walls(const Problem& pb, const WallDistance& wall, const std::vector<V
   }
 }
 
+// Largest wall value strictly inside segment p0-p1 from the parabola through s = 0, 1/2, 1 and
+// its vertex (as eval_walls); -inf when the ends are the largest.
+double segment_interior_max_of(const WallDistance& wall, const Vec3& p0, const Vec3& p1) {
+  const double d0 = wall.evaluate(p0, nullptr), d1 = wall.evaluate(p1, nullptr);
+  const double dm = wall.evaluate(0.5 * (p0 + p1), nullptr);
+  const double A = 2 * d0 - 4 * dm + 2 * d1, B = -3 * d0 + 4 * dm - d1;
+  double best = dm;
+  if (A < 0) {
+    const double s = -B / (2 * A);
+    if (s > 0.02 && s < 0.98 && std::abs(s - 0.5) > 1e-3) best = std::max(best, wall.evaluate((1 - s) * p0 + s * p1, nullptr));
+  }
+  return best > std::max(d0, d1) ? best : -std::numeric_limits<double>::infinity();
+}
+
 // Total violation (mm-ish): walls past r - tol and bends past theta_max + tol, over the free part.
 double violation(const Problem& pb, const WallState& ws, const ExactState& es, const RelaxOptions& o) {
   double v = 0;
@@ -300,6 +314,8 @@ class Solver {
     ExactState es_t;
     WallState ws_t;
     while (iterations < max_iter_) {
+      energy_ = energy;
+      viol_ = viol;
       bool accepted = false;
       bool converged = false;
       int blocking_rounds = 0;
@@ -330,6 +346,17 @@ class Solver {
             accepted = true;
             break;
           }
+          // Points that slid past a curved wall: push them back along the wall normal and
+          // re-project the lengths (a projected step) before giving up the step length.
+          if (viol == 0.0 && project_walls(trial, ws_t, projected_)) {
+            if (try_accept(projected_, energy, viol, alpha, es_p_, ws_p_)) {
+              trial.swap(projected_);
+              std::swap(es_t, es_p_);
+              std::swap(ws_t, ws_p_);
+              accepted = true;
+              break;
+            }
+          }
           // Constraints outside the working set that the full step runs into: add them and
           // re-solve (a nonlinear active-set update) instead of crawling with tiny steps.
           if (ls == 0 && blocking_rounds < 4 && add_blocking(P, ws_t, es_t)) {
@@ -344,14 +371,16 @@ class Solver {
               break;
             }
           }
-          if (small) break;  // a step below tolerance that gains nothing: done
+          if (small || no_descent()) break;  // nothing left to gain: done
         }
         if (blocked) {
           ++blocking_rounds;
           --retry;
           continue;
         }
-        if (small) {
+        // A model step that predicts no energy decrease (only the working set's aim point
+        // moves it) is a KKT point to rounding: halving it or damping it gains nothing.
+        if (small || (!accepted && no_descent())) {
           converged = true;
           break;
         }
@@ -387,6 +416,92 @@ class Solver {
     factorizations = factorizations_;
     return status;
   }
+
+  // Moves the free points of `T` that are nearer than r - margin to the wall back along the wall
+  // gradient (a segment's interior point by least-norm moves of its free ends), then restores
+  // exact lengths from the fixed end; a few rounds. False when nothing was violated or the
+  // violation is too large for a local fix (more than a tenth of l).
+  bool project_walls(const std::vector<Vec3>& T, const WallState& wt, std::vector<Vec3>& out) {
+    const int n = pb_.n, f = pb_.f;
+    const double tol = o_.wall_tolerance_mm;
+    double worst = 0;
+    for (int a = 0; a < n; ++a) worst = std::max(worst, wt.seg_max[a] + pb_.r);
+    if (worst <= tol || worst > 0.1 * pb_.l) return false;
+    out = T;
+    const double target = -pb_.r - margin_;
+    for (int round = 0; round < 6; ++round) {
+      bool moved = false;
+      for (int a = 0; a < n; ++a) {
+        const int j1 = f + a + 1;  // segment a runs from joint j1 - 1 to j1 (joint f is fixed)
+        Vec3 g;
+        const double d1 = wall_.evaluate(out[j1], &g);
+        if (d1 > target && g.squaredNorm() > 0) {
+          out[j1] -= (d1 - target) / g.squaredNorm() * g;
+          moved = true;
+        }
+        const double sm = segment_interior_max(out[j1 - 1], out[j1]);
+        if (sm > target) {
+          // Locate the interior maximum again for its gradient.
+          double best_s = 0.5, best_d = -std::numeric_limits<double>::infinity();
+          for (int k = 1; k < 8; ++k) {
+            const double sk = k / 8.0;
+            const double dk = wall_.evaluate((1 - sk) * out[j1 - 1] + sk * out[j1], nullptr);
+            if (dk > best_d) best_d = dk, best_s = sk;
+          }
+          const double sp = best_s;
+          const double ds = wall_.evaluate((1 - sp) * out[j1 - 1] + sp * out[j1], &g);
+          const double excess = std::max(ds, sm) - target;
+          if (excess > 0 && g.squaredNorm() > 0) {
+            const bool first_fixed = j1 - 1 <= f;
+            const double w0 = first_fixed ? 0.0 : 1 - sp, w1 = sp;
+            const double nrm = w0 * w0 + w1 * w1;
+            const Vec3 dq = -excess / g.squaredNorm() * g;
+            if (!first_fixed) out[j1 - 1] += (w0 / nrm) * dq;
+            out[j1] += (w1 / nrm) * dq;
+            moved = true;
+          }
+        }
+      }
+      if (!moved) break;
+      // Lengths by symmetric Gauss-Seidel sweeps (both free ends of a segment move), which keep
+      // the fix local; a sequential re-projection from the fixed end would carry every length
+      // change down the whole chain.
+      for (int sweep = 0; sweep < 8; ++sweep) {
+        const bool forward = sweep % 2 == 0;
+        for (int a0 = 0; a0 < n; ++a0) {
+          const int a = forward ? a0 : n - 1 - a0;
+          const int j1 = f + a + 1;
+          const Vec3 e = out[j1] - out[j1 - 1];
+          const double len = e.norm();
+          if (!(len > 1e-12)) continue;
+          const Vec3 corr = ((len - pb_.l) / len) * e;
+          if (j1 - 1 > f) {
+            out[j1 - 1] += 0.5 * corr;
+            out[j1] -= 0.5 * corr;
+          } else {
+            out[j1] -= corr;
+          }
+        }
+      }
+      std::vector<Vec3> tmp;
+      reproject(out, tmp);
+      if (debug_) {
+        double shift = 0;
+        for (std::size_t q = 0; q < out.size(); ++q) shift = std::max(shift, (tmp[q] - out[q]).norm());
+        WallState w2;
+        eval_walls(pb_, wall_, tmp, false, w2);
+        double v2 = 0;
+        int at = -1;
+        for (int a = 0; a < n; ++a)
+          if (w2.seg_max[a] + pb_.r > v2) v2 = w2.seg_max[a] + pb_.r, at = a;
+        std::fprintf(stderr, "    project round %d worst-before %.3g reproject-shift %.3g worst %.3g at %d\n", round, worst, shift, v2, at);
+      }
+      out.swap(tmp);
+    }
+    return true;
+  }
+
+  bool no_descent() const { return viol_ == 0.0 && slope_ >= -1e-10 * (1.0 + std::abs(energy_)); }
 
   int active_count() const {
     int c = 0;
@@ -453,6 +568,8 @@ class Solver {
         }
       }
     }
+    hess_cached_.assign(kSlots, std::vector<char>(n, 0));
+    hess_.assign(kSlots, std::vector<Mat3>(n, Mat3::Zero()));
     // Wall curvature of the contacts that carried force in the last iteration.
     wall_hess_.assign(kSlots, std::vector<Mat3>());
     wall_hess_[kW].assign(n, Mat3::Zero());
@@ -603,6 +720,11 @@ class Solver {
             for (int k = 0; k < 3; ++k)
               if (b - 2 + k >= 0) lin += R.a[k].dot(step_[b - 2 + k]);
             nu_[s][b] = 0;
+            // The wall's curvature: a point sliding along a convex wall leaves the lumen at
+            // second order although its linearisation stays inside. Predicting that here puts
+            // the contact in the working set now (the correction then holds it on the wall)
+            // instead of finding it one rejected line-search trial at a time.
+            if (s != kT && lin <= 1e-12 && !dropped_[s][b]) lin += second_order_excess(P, s, b);
             if (lin > 1e-12 && !dropped_[s][b]) active_[s][b] = 1, changed = true;
           }
         }
@@ -612,6 +734,31 @@ class Solver {
       if (!changed) break;
     }
     return true;
+  }
+
+  double segment_interior_max(const Vec3& p0, const Vec3& p1) const { return segment_interior_max_of(wall_, p0, p1); }
+
+  // 1/2 dq^T H dq of the wall at the point of row (s, b) for the current step (0 when clearly far).
+  double second_order_excess(const std::vector<Vec3>& P, int s, int b) {
+    const int j = pb_.f + 1 + b;
+    Vec3 dq, q;
+    if (s == kW) {
+      dq = step_[b];
+      q = P[j];
+    } else {
+      const double sp = seg_s_[b];
+      dq = sp * step_[b] + (b >= 1 ? Vec3((1 - sp) * step_[b - 1]) : Vec3::Zero());
+      q = (1 - sp) * P[j - 1] + sp * P[j];
+    }
+    const double dq2 = dq.squaredNorm();
+    const Row& R = rows_.rows[s][b];
+    // Curvature of a lumen is below 1 / (lumen radius - r); 4 / mm bounds any vessel of interest.
+    if (R.c + std::sqrt(dq2) * 1.0 + 2.0 * dq2 < -margin_) return 0.0;
+    if (!hess_cached_[s][b]) {
+      hess_[s][b] = psd(wall_.hessian(q));
+      hess_cached_[s][b] = 1;
+    }
+    return 0.5 * dq.dot(hess_[s][b] * dq) + margin_;
   }
 
   // Adds to the working set the wall / bend constraints violated at a rejected trial point
@@ -687,8 +834,11 @@ class Solver {
           case kL: c = ((Q[j] - Q[j - 1]).squaredNorm() - pb_.l * pb_.l) / (2 * pb_.l); break;
           case kW: c = wall_.evaluate(Q[j], nullptr) + pb_.r; break;
           case kS: {
+            // The segment's largest wall value moves along it: correct the envelope (its
+            // gradient is the fixed-s row's, by the envelope theorem), not the fixed point.
             const double sp = seg_s_[b];
-            c = wall_.evaluate((1 - sp) * Q[j - 1] + sp * Q[j], nullptr) + pb_.r;
+            c = std::max(wall_.evaluate((1 - sp) * Q[j - 1] + sp * Q[j], nullptr),
+                         segment_interior_max(Q[j - 1], Q[j])) + pb_.r;
             break;
           }
           case kT: {
@@ -741,7 +891,13 @@ class Solver {
   std::vector<double> seg_s_;  // segment parameter of each interior wall row
   std::vector<Mat3> rot_T_;    // frozen rest rotation of each bend row
   std::vector<std::vector<Mat3>> wall_hess_;
+  std::vector<std::vector<Mat3>> hess_;  // psd wall Hessians evaluated this iteration
+  std::vector<std::vector<char>> hess_cached_;
   double slope_ = 0;
+  double energy_ = 0, viol_ = 0;  // of the current iterate
+  std::vector<Vec3> projected_;
+  ExactState es_p_;
+  WallState ws_p_;
   double h_scale_ = 1, eps_ = 1e-10;
   double margin_ = 0;  // active constraints aim this far inside their bound (slack for curvature)
   int factorizations_ = 0;

@@ -74,3 +74,32 @@ TEST(RelaxIpopt, HelixTube) {
   const auto wire = relax::fixtures::wire_along(props(40), [&](double s) { return helix(s / speed); });
   compare(wire, wall, "helix-40");
 }
+
+// Disabled: at 300 segments the solver converges to IPOPT's energy but leaves the lumen by
+// 2.6e-5 mm at one sampled point (limit 1e-5) and takes ~8 s; it stays here as the target of the
+// relaxation-scaling work (issue 4). Run with --gtest_also_run_disabled_tests.
+TEST(RelaxIpopt, DISABLED_LongHelix300Converges) {
+  // The bench fixture (bench_relax.cpp): helix radius 20 mm, pitch 30 mm, lumen 2.5 mm; the start
+  // follows the axis pushed 1 mm outward, so dozens of joints end up on the wall.
+  const double a = 20, c = 30 / (2 * M_PI);
+  auto helix = [&](double t) { return Vector3d(a * std::cos(t), a * std::sin(t), c * t); };
+  const int segments = 300;
+  const double speed = std::hypot(a, c);
+  segmentation::TubeBranch b;
+  for (double t = 0; t <= (segments + 20) / speed; t += 0.01) {
+    b.axis_mm.push_back(helix(t));
+    b.radius_mm.push_back(2.5);
+  }
+  segmentation::TubeModel tube{{b}};
+  const relax::CenterlineWallDistance wall(tube.centerline());
+  auto p = props(segments);
+  p.home_springs.max_iterations = 1000;
+  const auto wire = relax::fixtures::wire_along(p, [&](double s) {
+    const double t = s / speed;
+    return Vector3d(helix(t) + std::min(1.0, s / 5.0) * Vector3d(std::cos(t), std::sin(t), 0));
+  });
+  const relax::RelaxResult g = relax::relax(wire, wall);
+  EXPECT_EQ(g.status, relax::RelaxStatus::Converged);
+  EXPECT_LE(g.max_length_error, 1e-9);
+  compare(wire, wall, "helix-300");
+}
