@@ -75,7 +75,9 @@ TEST(CylinderTriangle, MatchesDenseSampling) {
     ++finite;
     // Exact is a lower bound of the samples, and samples converge to it.
     EXPECT_LE(exact, sampled + 1e-12) << trial;
-    if (!std::isinf(sampled)) EXPECT_NEAR(exact, sampled, 0.03) << trial;
+    if (!std::isinf(sampled)) {
+      EXPECT_NEAR(exact, sampled, 0.03) << trial;
+    }
   }
   EXPECT_GT(finite, 100);
 }
@@ -173,6 +175,8 @@ TEST(GlCollision, ConservativeAgainstCpuWhenAvailable) {
     const Vector3d s(u(rng), u(rng), z(rng)), d(u(rng), u(rng), u(rng));
     if (d.norm() < 0.2) continue;
     const SegmentVolume seg{s, s + d.normalized() * 2.0, 0.45};
-    if (collides_brute_force(mesh, seg)) EXPECT_TRUE(gl->collides(seg)) << i;  // GL >= cylinder
+    if (collides_brute_force(mesh, seg)) {
+      EXPECT_TRUE(gl->collides(seg)) << i;  // GL >= cylinder
+    }
   }
 }

@@ -212,6 +212,8 @@ TEST(Relax, CenterlineAndMeshWallDistancesAgreeWithTube) {
       const Vector3d p((30 + off) * std::cos(phi), (30 + off) * std::sin(phi), 0.3 * off);
       Vector3d g;
       EXPECT_NEAR(cl.evaluate(p, &g), tube.signed_distance(p), 2e-3);
-      if (off != 0) EXPECT_NEAR(g.norm(), 1.0, 1e-9);
+      if (off != 0) {
+        EXPECT_NEAR(g.norm(), 1.0, 1e-9);
+      }
     }
 }
