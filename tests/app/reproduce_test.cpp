@@ -151,8 +151,9 @@ TEST(Reproduce, GeneratedPhantomShowsThePapersFindings) {
   }
   std::map<std::pair<double, double>, double> energy;
   for (const auto& j : configs) energy[{j["theta_max_deg"].get<double>(), j["segment_length_mm"].get<double>()}] = j["energy_before_nmm"];
+  auto e = [&](double theta, double l) { return energy[std::make_pair(theta, l)]; };
   for (double theta : {10.0, 20.0, 30.0}) {
-    EXPECT_NE(energy[{theta, 1.0}], energy[{theta, 3.0}]) << "theta " << theta;
+    EXPECT_NE(e(theta, 1.0), e(theta, 3.0)) << "theta " << theta;
     // A longer segment reaches deeper with the same N (wire length N l).
     double depth1 = 0, depth3 = 0;
     for (const auto& j : configs)
@@ -162,7 +163,7 @@ TEST(Reproduce, GeneratedPhantomShowsThePapersFindings) {
       }
     EXPECT_GT(depth3, depth1) << "theta " << theta;
   }
-  for (double l : {1.0, 2.0, 3.0}) EXPECT_NE(energy[{10.0, l}], energy[{30.0, l}]) << "l " << l;
+  for (double l : {1.0, 2.0, 3.0}) EXPECT_NE(e(10.0, l), e(30.0, l)) << "l " << l;
   EXPECT_TRUE(summary["findings"]["energy_after_le_before_everywhere"].get<bool>());
   EXPECT_TRUE(summary["findings"]["energy_strictly_lower_where_bent"].get<bool>());
   EXPECT_TRUE(summary["findings"]["behaviour_depends_on_theta_max_and_l"].get<bool>());
@@ -190,7 +191,9 @@ TEST(Reproduce, GeneratedPhantomShowsThePapersFindings) {
 
   // Figure 9: written when GL is available, otherwise the summary says why not.
   const std::string fig = summary["figures"]["generated"];
-  if (fig.rfind("skipped", 0) != 0) EXPECT_TRUE(fs::exists(out / fig)) << fig;
+  if (fig.rfind("skipped", 0) != 0) {
+    EXPECT_TRUE(fs::exists(out / fig)) << fig;
+  }
 }
 
 TEST(Reproduce, BadOptionsAreRefusedByNameWithoutOutput) {
