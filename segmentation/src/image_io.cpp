@@ -226,6 +226,19 @@ void write_bytes_atomically(const fs::path& path, const std::vector<std::uint8_t
   });
 }
 
+void write_header_and_payload(const fs::path& path, const std::string& header, const std::vector<std::uint8_t>& payload,
+                              const fs::path& detached_data) {
+  if (detached_data.empty()) {
+    write_file_atomically(path, [&](std::ostream& out) {
+      out.write(header.data(), static_cast<std::streamsize>(header.size()));
+      out.write(reinterpret_cast<const char*>(payload.data()), static_cast<std::streamsize>(payload.size()));
+    });
+    return;
+  }
+  write_bytes_atomically(detached_data, payload);
+  write_file_atomically(path, [&](std::ostream& out) { out << header; });
+}
+
 void write_folder_atomically(const fs::path& folder, const std::function<void(const fs::path&)>& fill,
                              const std::function<bool(const fs::path&)>& replaceable) {
   std::error_code ec;

@@ -71,4 +71,12 @@ void write_folder_atomically(const std::filesystem::path& folder,
 /// Writes bytes to a file atomically.
 void write_bytes_atomically(const std::filesystem::path& path, const std::vector<std::uint8_t>& bytes);
 
+/// A text header with its binary payload, the way MetaImage and NRRD store them: attached
+/// (`detached_data` empty: header then payload in one file) or detached (payload into
+/// `detached_data` first, so a header never points at a missing or partial data file, then
+/// the header alone). Both files are written atomically.
+void write_header_and_payload(const std::filesystem::path& path, const std::string& header,
+                              const std::vector<std::uint8_t>& payload,
+                              const std::filesystem::path& detached_data = {});
+
 }  // namespace gwsim::segmentation::detail

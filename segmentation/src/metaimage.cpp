@@ -268,18 +268,11 @@ void write_metaimage_impl(const fs::path& path, const Volume<T>& volume, const M
 
   if (ext == ".mha") {
     h << "ElementDataFile = LOCAL\n";
-    const std::string header = h.str();
-    write_file_atomically(path, [&](std::ostream& out) {
-      out.write(header.data(), static_cast<std::streamsize>(header.size()));
-      out.write(reinterpret_cast<const char*>(payload.data()), static_cast<std::streamsize>(payload.size()));
-    });
+    write_header_and_payload(path, h.str(), payload);
   } else {
     const std::string data_name = path.stem().string() + (options.compress ? ".zraw" : ".raw");
     h << "ElementDataFile = " << data_name << "\n";
-    // Data first: a header never points at a missing or partial data file.
-    write_bytes_atomically(path.parent_path() / data_name, payload);
-    const std::string header = h.str();
-    write_file_atomically(path, [&](std::ostream& out) { out << header; });
+    write_header_and_payload(path, h.str(), payload, path.parent_path() / data_name);
   }
 }
 

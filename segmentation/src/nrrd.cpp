@@ -332,18 +332,12 @@ void write_nrrd_impl(const fs::path& path, const Volume<T>& volume, const NrrdWr
   h << "space origin: (" << format_double(volume.origin_mm.x()) << ',' << format_double(volume.origin_mm.y()) << ','
     << format_double(volume.origin_mm.z()) << ")\n";
   if (ext == ".nrrd") {
-    h << "\n";
-    const std::string header = h.str();
-    write_file_atomically(path, [&](std::ostream& out) {
-      out.write(header.data(), static_cast<std::streamsize>(header.size()));
-      out.write(reinterpret_cast<const char*>(payload.data()), static_cast<std::streamsize>(payload.size()));
-    });
+    h << "\n";  // a blank line ends an attached header
+    write_header_and_payload(path, h.str(), payload);
   } else {
     const std::string data_name = path.stem().string() + (options.gzip ? ".raw.gz" : ".raw");
     h << "data file: " << data_name << "\n";
-    write_bytes_atomically(path.parent_path() / data_name, payload);
-    const std::string header = h.str();
-    write_file_atomically(path, [&](std::ostream& out) { out << header; });
+    write_header_and_payload(path, h.str(), payload, path.parent_path() / data_name);
   }
 }
 

@@ -1,6 +1,7 @@
 // The gwsim program end to end: help, exit codes, error messages that name the file or option,
 // no half-written output, and the phantom -> pipeline -> navigate chain on generated data.
 
+#include "run_gwsim.h"
 #include "test_support.h"
 
 #include <nlohmann/json.hpp>
@@ -13,32 +14,11 @@
 
 namespace fs = std::filesystem;
 using nlohmann::json;
+using gwsim::test::CliRun;
+using gwsim::test::read_json;
+using gwsim::test::run_gwsim;
 
 namespace {
-
-struct CliRun {
-  int code = -1;
-  std::string output;  // stdout + stderr
-};
-
-CliRun run_gwsim(const std::string& args, const fs::path& dir) {
-  const fs::path log = dir / "gwsim-output.txt";
-  const std::string command = std::string(GWSIM_BINARY) + " " + args + " > '" + log.string() + "' 2>&1";
-  const int status = std::system(command.c_str());
-  CliRun run;
-  run.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  std::ifstream in(log);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  run.output = ss.str();
-  fs::remove(log);
-  return run;
-}
-
-json read_json(const fs::path& p) {
-  std::ifstream in(p);
-  return json::parse(in);
-}
 
 std::size_t entries(const fs::path& dir) {
   return static_cast<std::size_t>(std::distance(fs::directory_iterator(dir), fs::directory_iterator{}));

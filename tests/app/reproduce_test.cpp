@@ -5,6 +5,7 @@
 // relaxation is never above the energy before it (strictly below wherever the wire bends), and
 // the wire's behaviour depends on the strength theta_max and the segment length l.
 
+#include "run_gwsim.h"
 #include "test_support.h"
 
 #include <nlohmann/json.hpp>
@@ -20,32 +21,12 @@
 
 namespace fs = std::filesystem;
 using nlohmann::json;
+using gwsim::test::CliRun;
+using gwsim::test::read_json;
+using gwsim::test::run_gwsim;
 
 namespace {
 
-struct CliRun {
-  int code = -1;
-  std::string output;
-};
-
-CliRun run_gwsim(const std::string& args, const fs::path& dir) {
-  const fs::path log = dir / "gwsim-output.txt";
-  const std::string command = std::string(GWSIM_BINARY) + " " + args + " > '" + log.string() + "' 2>&1";
-  const int status = std::system(command.c_str());
-  CliRun run;
-  run.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  std::ifstream in(log);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  run.output = ss.str();
-  fs::remove(log);
-  return run;
-}
-
-json read_json(const fs::path& p) {
-  std::ifstream in(p);
-  return json::parse(in);
-}
 
 std::string read_text(const fs::path& p) {
   std::ifstream in(p);

@@ -1,6 +1,7 @@
 // `gwsim navigate` on the vmtk aorta: from the aortic inlet into each iliac branch, with an
 // angled tip twisted at the bifurcation, as on the command line a user would do it.
 
+#include "run_gwsim.h"
 #include "test_support.h"
 
 #include <nlohmann/json.hpp>
@@ -13,27 +14,20 @@
 
 namespace fs = std::filesystem;
 using nlohmann::json;
+using gwsim::test::read_json;
 
 namespace {
-
-int run(const std::string& args) {
-  const int status = std::system((std::string(GWSIM_BINARY) + " -q " + args + " > /dev/null 2>&1").c_str());
-  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-}
-
-json read_json(const fs::path& p) {
-  std::ifstream in(p);
-  return json::parse(in);
-}
-
+/// Runs gwsim quietly (its output captured in `dir`) and returns its exit code.
+int run(const std::string& args, const fs::path& dir) { return gwsim::test::run_gwsim("-q " + args, dir).code; }
 }  // namespace
+
 
 TEST(VmtkNavigation, AngledTipEntersEachIliacBranch) {
   GWSIM_REQUIRE_SHARED(surface, "vmtk-aorta/aorta-surface.stl");
   GWSIM_REQUIRE_SHARED(levelset, "vmtk-aorta/aorta-final-levelset.mha");
   const auto dir = gwsim::test::scratch_dir();
   const fs::path centerline = dir / "centerline.json";
-  ASSERT_EQ(run("centerline '" + surface.string() + "' --input-frame ras --out '" + centerline.string() + "'"), 0);
+  ASSERT_EQ(run("centerline '" + surface.string() + "' --input-frame ras --out '" + centerline.string() + "'", dir), 0);
   const json c = read_json(centerline);
   ASSERT_EQ(c["end_nodes"].size(), 3u);
   ASSERT_EQ(c["bifurcation_nodes"].size(), 1u);
@@ -66,7 +60,7 @@ TEST(VmtkNavigation, AngledTipEntersEachIliacBranch) {
       ASSERT_EQ(run("navigate --mesh '" + surface.string() + "' --input-frame ras --mask '" + levelset.string() +
                     "' --mask-rule levelset --centerline '" + centerline.string() + "' --entry-end " +
                     std::to_string(inlet) + " --wire '" + wire.string() + "' --script '" + script.string() +
-                    "' --target-branch " + std::to_string(target) + " --no-render --out '" + out.string() + "'"),
+                    "' --target-branch " + std::to_string(target) + " --no-render --out '" + out.string() + "'", dir),
                 0);
       const json s = read_json(out / "summary.json");
       // Never inside the wall, whatever the outcome.
