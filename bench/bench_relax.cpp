@@ -47,15 +47,7 @@ const Fixture& fixture(int segments) {
   segmentation::TubeModel tube{{b}};
   Fixture f;
   f.wall = std::make_unique<relax::CenterlineWallDistance>(tube.centerline());
-  navigation::WireProperties p;
-  p.segment_length_mm = 1.0;
-  p.radius_mm = 0.4;
-  p.theta_max_rad = 0.35;
-  p.stiffness = 10.0;
-  p.segment_count = segments;
-  p.home_springs.home_spring_stiffness = 1.0;
-  p.home_springs.tolerance_mm = 1e-6;
-  p.home_springs.max_iterations = 1000;
+  const navigation::WireProperties p = relax::fixtures::test_wire(segments, 1e-6, 1000);
   f.wire = relax::fixtures::wire_along(p, [speed](double s) {
     const double t = s / speed;
     return Vector3d(helix(t) + std::min(1.0, s / 5.0) * Vector3d(std::cos(t), std::sin(t), 0));

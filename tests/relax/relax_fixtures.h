@@ -56,4 +56,19 @@ inline std::function<Eigen::Vector3d(double)> torus_path(double R, std::function
   };
 }
 
+/// The wire of the relaxation tests and bench: l = 1 mm, r = 0.4 mm, theta_max 0.35 rad, k = 10,
+/// home springs of stiffness 1, with the solver's step tolerance and iteration cap given.
+inline navigation::WireProperties test_wire(int segments, double tolerance_mm, int max_iterations) {
+  navigation::WireProperties p;
+  p.segment_length_mm = 1.0;
+  p.radius_mm = 0.4;
+  p.theta_max_rad = 0.35;
+  p.stiffness = 10.0;
+  p.segment_count = segments;
+  p.home_springs.home_spring_stiffness = 1.0;
+  p.home_springs.tolerance_mm = tolerance_mm;
+  p.home_springs.max_iterations = max_iterations;
+  return p;
+}
+
 }  // namespace gwsim::relax::fixtures

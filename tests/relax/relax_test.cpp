@@ -16,18 +16,7 @@ using Eigen::Vector3d;
 
 namespace {
 
-navigation::WireProperties torus_props(int segments) {
-  navigation::WireProperties p;
-  p.segment_length_mm = 1.0;
-  p.radius_mm = 0.4;
-  p.theta_max_rad = 0.35;
-  p.stiffness = 10.0;
-  p.segment_count = segments;
-  p.home_springs.home_spring_stiffness = 1.0;
-  p.home_springs.tolerance_mm = 1e-7;
-  p.home_springs.max_iterations = 500;
-  return p;
-}
+navigation::WireProperties torus_props(int segments) { return relax::fixtures::test_wire(segments, 1e-7, 500); }
 
 }  // namespace
 
