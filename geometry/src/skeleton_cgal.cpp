@@ -1,5 +1,6 @@
 // CGAL part of centerline_from_surface: hole filling and the mean-curvature-flow skeleton.
 
+#include "cgal_surface_mesh.h"
 #include "geometry_internal.h"
 
 #include <gwsim/core/error.h>
@@ -15,38 +16,14 @@
 namespace gwsim::geometry::detail {
 namespace {
 
-using K = CGAL::Exact_predicates_inexact_constructions_kernel;
-using Point = K::Point_3;
-using SurfaceMesh = CGAL::Surface_mesh<Point>;
+using K = CgalKernel;
+using Point = CgalPoint;
+using SurfaceMesh = CgalSurfaceMesh;
 
 SurfaceMesh to_surface_mesh(const TriangleMesh& mesh, const char* what) {
-  SurfaceMesh sm;
-  std::vector<SurfaceMesh::Vertex_index> v;
-  v.reserve(mesh.vertices.size());
-  for (const auto& p : mesh.vertices) v.push_back(sm.add_vertex(Point(p.x(), p.y(), p.z())));
-  for (const auto& f : mesh.faces)
-    if (sm.add_face(v[f[0]], v[f[1]], v[f[2]]) == SurfaceMesh::null_face())
-      throw InvalidInputError(what, "not an oriented manifold triangle surface (a face could not be added)");
-  return sm;
-}
-
-TriangleMesh from_surface_mesh(SurfaceMesh& sm) {
-  if (sm.has_garbage()) sm.collect_garbage();
-  TriangleMesh out;
-  for (auto vi : sm.vertices()) {
-    const Point& p = sm.point(vi);
-    out.vertices.emplace_back(p.x(), p.y(), p.z());
-  }
-  for (auto fi : sm.faces()) {
-    std::array<std::int32_t, 3> tri{};
-    int k = 0;
-    for (auto vi : CGAL::vertices_around_face(sm.halfedge(fi), sm)) {
-      if (k < 3) tri[k] = static_cast<std::int32_t>(vi.idx());
-      ++k;
-    }
-    if (k == 3) out.faces.push_back(tri);
-  }
-  return out;
+  auto sm = try_to_surface_mesh(mesh);
+  if (!sm) throw InvalidInputError(what, "not an oriented manifold triangle surface (a face could not be added)");
+  return std::move(*sm);
 }
 
 }  // namespace

@@ -1,6 +1,7 @@
 // CGAL part of surface_from_mask: Mesh_3 surface of a gray image, isotropic remeshing.
 // This is the heaviest translation unit of gwsim (Mesh_3 + PMP): keep it to these two jobs.
 
+#include "cgal_surface_mesh.h"
 #include "geometry_internal.h"
 
 #include <gwsim/core/error.h>
@@ -26,31 +27,20 @@
 namespace gwsim::geometry::detail {
 namespace {
 
-using K = CGAL::Exact_predicates_inexact_constructions_kernel;
+using K = CgalKernel;
 using Domain = CGAL::Labeled_mesh_domain_3<K>;
 using Tr = CGAL::Mesh_triangulation_3<Domain, CGAL::Default, CGAL::Sequential_tag>::type;
 using C3t3 = CGAL::Mesh_complex_3_in_triangulation_3<Tr>;
 using Criteria = CGAL::Mesh_criteria_3<Tr>;
-using Point = K::Point_3;
-using SurfaceMesh = CGAL::Surface_mesh<Point>;
+using Point = CgalPoint;
+using SurfaceMesh = CgalSurfaceMesh;
 
 Point to_cgal(const Eigen::Vector3d& p) { return {p.x(), p.y(), p.z()}; }
 
 // Indexed mesh -> Surface_mesh. A soup that is not a clean manifold is repaired through
 // orient_polygon_soup (duplicates non-manifold vertices) rather than failing.
 SurfaceMesh to_surface_mesh(const TriangleMesh& mesh) {
-  SurfaceMesh sm;
-  std::vector<SurfaceMesh::Vertex_index> v;
-  v.reserve(mesh.vertices.size());
-  for (const auto& p : mesh.vertices) v.push_back(sm.add_vertex(to_cgal(p)));
-  bool ok = true;
-  for (const auto& f : mesh.faces) {
-    if (sm.add_face(v[f[0]], v[f[1]], v[f[2]]) == SurfaceMesh::null_face()) {
-      ok = false;
-      break;
-    }
-  }
-  if (ok) return sm;
+  if (auto sm = try_to_surface_mesh(mesh)) return std::move(*sm);
   std::vector<Point> points;
   for (const auto& p : mesh.vertices) points.push_back(to_cgal(p));
   std::vector<std::array<std::size_t, 3>> polygons;
@@ -60,27 +50,6 @@ SurfaceMesh to_surface_mesh(const TriangleMesh& mesh) {
   SurfaceMesh repaired;
   CGAL::Polygon_mesh_processing::polygon_soup_to_polygon_mesh(points, polygons, repaired);
   return repaired;
-}
-
-TriangleMesh from_surface_mesh(SurfaceMesh& sm) {
-  if (sm.has_garbage()) sm.collect_garbage();
-  TriangleMesh out;
-  out.vertices.reserve(sm.number_of_vertices());
-  for (auto vi : sm.vertices()) {
-    const Point& p = sm.point(vi);
-    out.vertices.emplace_back(p.x(), p.y(), p.z());
-  }
-  out.faces.reserve(sm.number_of_faces());
-  for (auto fi : sm.faces()) {
-    std::array<std::int32_t, 3> tri{};
-    int k = 0;
-    for (auto vi : CGAL::vertices_around_face(sm.halfedge(fi), sm)) {
-      if (k < 3) tri[k] = static_cast<std::int32_t>(vi.idx());
-      ++k;
-    }
-    if (k == 3) out.faces.push_back(tri);
-  }
-  return out;
 }
 
 }  // namespace
