@@ -2,19 +2,14 @@
 
 #include <gtest/gtest.h>
 
+#include "box_mesh.h"
+
 #include <cmath>
 
 using namespace gwsim;
 
 namespace {
-TriangleMesh unit_cube() {
-  TriangleMesh m;
-  for (int i = 0; i < 8; ++i) m.vertices.emplace_back(i & 1, (i >> 1) & 1, (i >> 2) & 1);
-  // Outward-oriented faces (counter-clockwise from outside).
-  m.faces = {{0, 2, 1}, {1, 2, 3}, {4, 5, 6}, {5, 7, 6}, {0, 1, 4}, {1, 5, 4},
-             {2, 6, 3}, {3, 6, 7}, {0, 4, 2}, {2, 4, 6}, {1, 3, 5}, {3, 7, 5}};
-  return m;
-}
+TriangleMesh unit_cube() { return gwsim::test::box_mesh(1, 1, 1); }
 }  // namespace
 
 TEST(Mesh, CubeMeasures) {

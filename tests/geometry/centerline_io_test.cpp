@@ -55,16 +55,7 @@ void expect_same_graph(const Centerline& a, const Centerline& b, bool names) {
 }
 
 void expect_rejected(const fs::path& p, const std::string& what = "") {
-  try {
-    read_centerline(p);
-    ADD_FAILURE() << p << " was accepted";
-  } catch (const InvalidInputError& e) {
-    const std::string msg = e.what();
-    EXPECT_NE(msg.find(p.filename().string()), std::string::npos) << msg;
-    if (!what.empty()) {
-      EXPECT_NE(msg.find(what), std::string::npos) << "expected '" << what << "' in: " << msg;
-    }
-  }
+  gwsim::test::expect_invalid_input(p, [&] { read_centerline(p); }, what);
 }
 
 TEST(CenterlineIo, JsonRoundTripIsExactAndListsEndsAndBifurcations) {

@@ -61,16 +61,7 @@ void write_bytes(const fs::path& p, const std::vector<std::uint8_t>& b) {
 
 /// Expects read_mesh to throw InvalidInputError whose message names the file and contains `what`.
 void expect_rejected(const fs::path& p, const std::string& what = "") {
-  try {
-    read_mesh(p);
-    ADD_FAILURE() << p << " was accepted";
-  } catch (const InvalidInputError& e) {
-    const std::string msg = e.what();
-    EXPECT_NE(msg.find(p.filename().string()), std::string::npos) << msg;
-    if (!what.empty()) {
-      EXPECT_NE(msg.find(what), std::string::npos) << "expected '" << what << "' in: " << msg;
-    }
-  }
+  gwsim::test::expect_invalid_input(p, [&] { read_mesh(p); }, what);
 }
 
 struct Flavour {

@@ -7,6 +7,7 @@
 
 #include <gtest/gtest.h>
 
+#include "box_mesh.h"
 #include "test_support.h"
 
 #include <cmath>
@@ -18,15 +19,7 @@ using gwsim::geometry::mask_from_closed_mesh;
 
 namespace {
 
-// Axis-aligned box [0,a]x[0,b]x[0,c] shifted, 12 outward triangles.
-TriangleMesh box_mesh(double a, double b, double c, const Eigen::Vector3d& shift = Eigen::Vector3d::Zero()) {
-  TriangleMesh m;
-  for (int i = 0; i < 8; ++i)
-    m.vertices.push_back(shift + Eigen::Vector3d((i & 1) ? a : 0, (i & 2) ? b : 0, (i & 4) ? c : 0));
-  m.faces = {{0, 2, 1}, {1, 2, 3}, {4, 5, 6}, {5, 7, 6}, {0, 1, 4}, {1, 5, 4},
-             {2, 6, 3}, {3, 6, 7}, {0, 4, 2}, {2, 4, 6}, {1, 3, 5}, {3, 7, 5}};
-  return m;
-}
+using gwsim::test::box_mesh;
 
 // UV sphere of radius r (outward), `n` rings, centred at c.
 TriangleMesh sphere_mesh(double r, int n, const Eigen::Vector3d& c = Eigen::Vector3d::Zero()) {

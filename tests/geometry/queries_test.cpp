@@ -4,6 +4,7 @@
 #include <gwsim/geometry/queries.h>
 #include <gwsim/segmentation/phantom.h>
 
+#include "box_mesh.h"
 #include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
@@ -14,15 +15,7 @@
 namespace gwsim::geometry {
 namespace {
 
-// Axis-aligned box [0,a]x[0,b]x[0,c], 12 outward triangles.
-TriangleMesh box_mesh(double a, double b, double c, const Eigen::Vector3d& shift = Eigen::Vector3d::Zero()) {
-  TriangleMesh m;
-  for (int i = 0; i < 8; ++i)
-    m.vertices.push_back(shift + Eigen::Vector3d((i & 1) ? a : 0, (i & 2) ? b : 0, (i & 4) ? c : 0));
-  m.faces = {{0, 2, 1}, {1, 2, 3}, {4, 5, 6}, {5, 7, 6}, {0, 1, 4}, {1, 5, 4},
-             {2, 6, 3}, {3, 6, 7}, {0, 4, 2}, {2, 4, 6}, {1, 3, 5}, {3, 7, 5}};
-  return m;
-}
+using gwsim::test::box_mesh;
 
 // UV sphere of radius r (outward), `n` rings.
 TriangleMesh sphere_mesh(double r, int n) {

@@ -1,6 +1,8 @@
 #pragma once
 // Helpers shared by the tests: where the real data lives, a scratch folder per test.
 
+#include <gwsim/core/error.h>
+
 #include <gtest/gtest.h>
 
 #include <cstdlib>
@@ -30,6 +32,22 @@ inline std::filesystem::path scratch_dir() {
   std::filesystem::remove_all(dir);
   std::filesystem::create_directories(dir);
   return dir;
+}
+
+/// Expects `read()` to throw InvalidInputError whose message names the file of `path` and, when
+/// given, contains `what`.
+template <class Read>
+void expect_invalid_input(const std::filesystem::path& path, Read&& read, const std::string& what = "") {
+  try {
+    read();
+    ADD_FAILURE() << path << " was accepted";
+  } catch (const InvalidInputError& e) {
+    const std::string msg = e.what();
+    EXPECT_NE(msg.find(path.filename().string()), std::string::npos) << msg;
+    if (!what.empty()) {
+      EXPECT_NE(msg.find(what), std::string::npos) << "expected '" << what << "' in: " << msg;
+    }
+  }
 }
 
 }  // namespace gwsim::test
