@@ -226,6 +226,25 @@ void write_bytes_atomically(const fs::path& path, const std::vector<std::uint8_t
   });
 }
 
+StoredValueRange stored_value_range(const std::vector<float>& values, const std::string& target, const char* format) {
+  StoredValueRange r;
+  r.lo = std::numeric_limits<double>::infinity();
+  r.hi = -r.lo;
+  for (float v : values) {
+    if (!std::isfinite(v))
+      throw InvalidInputError(target, std::string("volume holds a non-finite value; ") + format + " cannot store it");
+    r.lo = std::min<double>(r.lo, v);
+    r.hi = std::max<double>(r.hi, v);
+    r.integral = r.integral && std::floor(v) == v;
+  }
+  return r;
+}
+
+void check_rescale(double slope, double intercept, const std::string& target) {
+  if (!std::isfinite(slope) || slope <= 0.0 || !std::isfinite(intercept))
+    throw InvalidInputError(target, "rescale slope must be finite and positive, intercept finite");
+}
+
 void write_header_and_payload(const fs::path& path, const std::string& header, const std::vector<std::uint8_t>& payload,
                               const fs::path& detached_data) {
   if (detached_data.empty()) {

@@ -71,6 +71,17 @@ void write_folder_atomically(const std::filesystem::path& folder,
 /// Writes bytes to a file atomically.
 void write_bytes_atomically(const std::filesystem::path& path, const std::vector<std::uint8_t>& bytes);
 
+/// Value range of a volume about to be stored as integers with a rescale.
+struct StoredValueRange {
+  double lo = 0.0, hi = 0.0;
+  bool integral = true;  ///< every value an integer
+};
+/// The range of `values`; throws InvalidInputError(target, "... <format> cannot store it") at the
+/// first non-finite value.
+StoredValueRange stored_value_range(const std::vector<float>& values, const std::string& target, const char* format);
+/// Throws InvalidInputError(target, ...) unless slope is finite and positive and intercept finite.
+void check_rescale(double slope, double intercept, const std::string& target);
+
 /// A text header with its binary payload, the way MetaImage and NRRD store them: attached
 /// (`detached_data` empty: header then payload in one file) or detached (payload into
 /// `detached_data` first, so a header never points at a missing or partial data file, then

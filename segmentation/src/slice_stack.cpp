@@ -249,19 +249,11 @@ void write_slice_stack_impl(const fs::path& folder, const Volume<T>& volume, con
   constexpr bool is_mask = std::is_same_v<T, std::uint8_t>;
   double slope = 1.0, intercept = 0.0;
   if constexpr (!is_mask) {
-    double lo = std::numeric_limits<double>::infinity(), hi = -lo;
-    bool integral = true;
-    for (float v : volume.voxels) {
-      if (!std::isfinite(v)) throw InvalidInputError(target, "volume holds a non-finite value; PNG cannot store it");
-      lo = std::min<double>(lo, v);
-      hi = std::max<double>(hi, v);
-      integral = integral && std::floor(v) == v;
-    }
+    const auto [lo, hi, integral] = stored_value_range(volume.voxels, target, "PNG");
     if (options.rescale_slope || options.rescale_intercept) {
       slope = options.rescale_slope.value_or(1.0);
       intercept = options.rescale_intercept.value_or(0.0);
-      if (!std::isfinite(slope) || slope <= 0.0 || !std::isfinite(intercept))
-        throw InvalidInputError(target, "rescale slope must be finite and positive, intercept finite");
+      check_rescale(slope, intercept, target);
     } else if (integral && hi - lo <= 65535.0) {
       intercept = lo;
     } else {
