@@ -3,14 +3,12 @@
 #include "commands.h"
 #include "navigate_run.h"
 #include "pipeline.h"
+#include "vessel_case.h"
 
 #include <gwsim/core/error.h>
 #include <gwsim/geometry/centerline_io.h>
-#include <gwsim/geometry/mesh_io.h>
 #include <gwsim/render/gl_context.h>
 #include <gwsim/render/render.h>
-#include <gwsim/segmentation/image_io.h>
-#include <gwsim/segmentation/segment.h>
 
 #include <chrono>
 #include <cmath>
@@ -209,10 +207,8 @@ NavigateOutcome run_navigation(const VesselCase& vessel, const NavigateRun& run,
 namespace {
 
 struct NavigateCli {
-  std::string case_dir, mesh, mask, mask_rule = "nonzero", centerline, input_frame = "lps";
-  std::string entry, direction;
-  int entry_end = -1;
-  double entry_inset_mm = -1.0;
+  CaseCli vessel;
+  EntryCli entry;
   std::string wire_file;
   double segment_length_mm = 0, radius_mm = 0, theta_max_deg = 0;
   int segments = 0;
@@ -225,34 +221,6 @@ struct NavigateCli {
   bool no_render = false, log_substeps = false, stop_when_blocked = false;
 };
 
-VesselCase load_case(const NavigateCli& cli) {
-  VesselCase vessel;
-  fs::path mesh = cli.mesh, mask = cli.mask, centerline = cli.centerline;
-  if (!cli.case_dir.empty()) {
-    const fs::path dir = cli.case_dir;
-    if (mesh.empty()) mesh = dir / "surface.stl";
-    if (mask.empty()) mask = dir / "mask.mha";
-    if (centerline.empty() && fs::exists(dir / "centerline.json")) centerline = dir / "centerline.json";
-  }
-  if (mesh.empty()) throw InvalidInputError("--mesh", "give --mesh (or --case, a pipeline output folder)");
-  geometry::MeshReadOptions mro;
-  mro.file_frame = geometry::parse_frame(cli.input_frame, "--input-frame");
-  vessel.wall = geometry::read_mesh(mesh, mro);
-  if (!mask.empty()) {
-    vessel.lumen = segmentation::mask_from_labels(segmentation::read_volume(mask),
-                                                  parse_label_rule(cli.mask_rule, "--mask-rule"));
-  } else {
-    throw InvalidInputError("--mask", "the lumen mask is needed (give --mask or --case)");
-  }
-  if (!centerline.empty()) {
-    geometry::CenterlineReadOptions cro;
-    cro.file_frame = mro.file_frame;
-    vessel.centerline = geometry::read_centerline(centerline, cro);
-  }
-  vessel.description = mesh.string();
-  return vessel;
-}
-
 }  // namespace
 
 void add_navigate_command(CLI::App& app, CommandSlot& slot) {
@@ -261,21 +229,8 @@ void add_navigate_command(CLI::App& app, CommandSlot& slot) {
       "navigate",
       "Push, pull and twist a guidewire through a vessel: multibody wire, collision detection (EGL orthographic "
       "camera or exact CPU), sphere-search cancellation, angular propagation; a clear verdict when it cannot go on");
-  cmd->add_option("--case", cli->case_dir, "A `gwsim pipeline` output folder (surface.stl, mask.mha, centerline.json)");
-  cmd->add_option("--mesh", cli->mesh, "Vessel wall surface")->group("Vessel");
-  cmd->add_option("--mask", cli->mask, "Lumen mask / label volume")->group("Vessel");
-  cmd->add_option("--mask-rule", cli->mask_rule, "Lumen voxels of --mask: nonzero, levelset, or labels 1,2")
-      ->capture_default_str()
-      ->group("Vessel");
-  cmd->add_option("--centerline", cli->centerline, "Centerline (.vtp .json .mrk.json)")->group("Vessel");
-  cmd->add_option("--input-frame", cli->input_frame, "Frame of the mesh/centerline files: lps or ras")
-      ->capture_default_str()
-      ->group("Vessel");
-  cmd->add_option("--entry", cli->entry, "Insertion point x,y,z (mm)")->group("Entry");
-  cmd->add_option("--direction", cli->direction, "Insertion direction x,y,z (into the vessel)")->group("Entry");
-  cmd->add_option("--entry-end", cli->entry_end, "Enter at this centerline end node instead")->group("Entry");
-  cmd->add_option("--entry-inset", cli->entry_inset_mm, "With --entry-end: start this far inside (mm; default radius)")
-      ->group("Entry");
+  add_case_options(cmd, cli->vessel);
+  add_entry_options(cmd, cli->entry);
   cmd->add_option("--wire", cli->wire_file, "Wire description JSON (segment_length_mm, radius_mm, theta_max_deg, ...)")
       ->group("Wire");
   cmd->add_option("--segment-length", cli->segment_length_mm, "Override: segment length l (mm)")->group("Wire");
@@ -298,7 +253,7 @@ void add_navigate_command(CLI::App& app, CommandSlot& slot) {
     slot.run = [&slot, cli] {
       auto& progress = slot.progress;
       progress.begin("load case");
-      const VesselCase vessel = load_case(*cli);
+      const VesselCase vessel = load_case(cli->vessel);
       progress.end(std::to_string(vessel.wall.faces.size()) + " triangles");
       NavigateRun run;
       run.wire = cli->wire_file.empty() ? navigation::WireProperties{} : navigation::read_wire_properties(cli->wire_file);
@@ -307,17 +262,7 @@ void add_navigate_command(CLI::App& app, CommandSlot& slot) {
       if (cli->theta_max_deg > 0) run.wire.theta_max_rad = cli->theta_max_deg * std::numbers::pi / 180.0;
       if (cli->segments > 0) run.wire.segment_count = cli->segments;
       navigation::validate(run.wire);
-      if (cli->entry_end >= 0) {
-        if (!vessel.centerline) throw InvalidInputError("--entry-end", "needs a centerline (--centerline or --case)");
-        run.entry = entry_at_end(*vessel.centerline, cli->entry_end, cli->entry_inset_mm);
-      } else {
-        if (cli->entry.empty() || cli->direction.empty())
-          throw InvalidInputError("--entry", "give --entry and --direction, or --entry-end");
-        run.entry.point_mm = parse_vec3(cli->entry, "--entry");
-        run.entry.direction = parse_vec3(cli->direction, "--direction");
-        if (run.entry.direction.norm() < 1e-12) throw InvalidInputError("--direction", "must not be zero");
-        run.entry.direction.normalize();
-      }
+      run.entry = resolve_entry(cli->entry, vessel);
       if (!cli->script.empty()) {
         run.commands = navigation::read_commands(cli->script);
       } else if (cli->push_mm > 0) {
