@@ -20,40 +20,6 @@ namespace gwsim::app {
 namespace fs = std::filesystem;
 using nlohmann::ordered_json;
 
-Entry entry_at_end(const Centerline& centerline, int end_node, double inset_mm) {
-  const auto degrees = centerline.node_degrees();
-  if (end_node < 0 || end_node >= static_cast<int>(degrees.size()) || degrees[end_node] != 1)
-    throw InvalidInputError("--entry-end", "node " + std::to_string(end_node) + " is not a centerline end node");
-  for (const auto& branch : centerline.branches) {
-    const auto& ids = branch.nodes;
-    const bool at_front = ids.front() == end_node, at_back = ids.back() == end_node;
-    if (!at_front && !at_back) continue;
-    const CenterlineNode& end = centerline.nodes[end_node];
-    const double inset = inset_mm >= 0 ? inset_mm : std::max(end.radius_mm, 0.5);
-    // Walk `inset` along the branch from the end; the direction is the chord from the end to a
-    // point a little further in, which smooths over resampling noise.
-    Eigen::Vector3d prev = end.position_mm, point = prev;
-    double walked = 0.0;
-    Eigen::Vector3d ahead = prev;
-    const int n = static_cast<int>(ids.size());
-    for (int s = 1; s < n; ++s) {
-      const Eigen::Vector3d q = centerline.nodes[ids[at_front ? s : n - 1 - s]].position_mm;
-      const double len = (q - prev).norm();
-      if (walked + len >= inset && walked < inset) point = prev + (q - prev) * ((inset - walked) / std::max(len, 1e-12));
-      walked += len;
-      prev = q;
-      ahead = q;
-      if (walked >= inset + 2.0 * std::max(end.radius_mm, 1.0)) break;
-    }
-    if (walked < inset) point = 0.5 * (end.position_mm + ahead);
-    Entry e;
-    e.point_mm = point;
-    e.direction = (ahead - end.position_mm).normalized();
-    return e;
-  }
-  throw InvalidInputError("--entry-end", "node " + std::to_string(end_node) + " is on no branch");
-}
-
 namespace {
 
 ordered_json verdict_json(const navigation::BlockedVerdict& v) {

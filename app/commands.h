@@ -24,5 +24,7 @@ void add_pipeline_command(CLI::App& app, CommandSlot& slot);
 void add_demo_command(CLI::App& app, CommandSlot& slot);
 void add_navigate_command(CLI::App& app, CommandSlot& slot);
 void add_reproduce_command(CLI::App& app, CommandSlot& slot);  // app/cmd_reproduce.cpp
+void add_select_command(CLI::App& app, CommandSlot& slot);     // app/cmd_select.cpp
+void add_view_command(CLI::App& app, CommandSlot& slot);       // app/cmd_view.cpp
 
 }  // namespace gwsim::app

@@ -31,6 +31,8 @@ int main(int argc, char** argv) {
   app::add_navigate_command(app, slot);
   app::add_demo_command(app, slot);
   app::add_reproduce_command(app, slot);
+  app::add_select_command(app, slot);
+  app::add_view_command(app, slot);
 
   try {
     app.parse(argc, argv);

@@ -11,6 +11,7 @@
 #include <gwsim/navigation/navigate.h>
 #include <gwsim/navigation/script.h>
 #include <gwsim/navigation/wire.h>
+#include <gwsim/selection/route.h>
 
 #include <nlohmann/json.hpp>
 
@@ -26,16 +27,9 @@ struct VesselCase {
   std::string description;
 };
 
-/// Where and how the wire enters.
-struct Entry {
-  Eigen::Vector3d point_mm{0, 0, 0};
-  Eigen::Vector3d direction{0, 0, 1};
-};
-
-/// An entry at centerline end node `end_node`: pointing into the vessel along its branch, moved
-/// `inset_mm` inside (default: the node's radius). Throws InvalidInputError ("--entry-end") when
-/// the node is not an end node.
-Entry entry_at_end(const Centerline& centerline, int end_node, double inset_mm = -1.0);
+// Where and how the wire enters (shared with selection).
+using selection::Entry;
+using selection::entry_at_end;
 
 struct NavigateRun {
   navigation::WireProperties wire;

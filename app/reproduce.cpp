@@ -467,24 +467,6 @@ ConfigResult run_config(const PreparedCase& c, const navigation::NavigationOptio
 // ---------------------------------------------------------------------------------------------
 // Figures
 
-/// A camera looking along the thinnest axis of the wall's bounding box, the widest axis across.
-render::View fitted_view(const TriangleMesh& wall) {
-  Eigen::Vector3d lo = Eigen::Vector3d::Constant(std::numeric_limits<double>::infinity()), hi = -lo;
-  for (const auto& v : wall.vertices) {
-    lo = lo.cwiseMin(v);
-    hi = hi.cwiseMax(v);
-  }
-  const Eigen::Vector3d ext = hi - lo;
-  int axes[3] = {0, 1, 2};
-  std::sort(axes, axes + 3, [&](int a, int b) { return ext[a] < ext[b]; });
-  render::View v;
-  v.direction = Eigen::Vector3d::Unit(axes[0]);
-  v.up = Eigen::Vector3d::Unit(axes[1]);
-  if (axes[1] == 2 || axes[2] == 2) v.up = Eigen::Vector3d::UnitZ();  // superior up when it is not the depth
-  if (std::abs(v.up.dot(v.direction)) > 0.9) v.up = Eigen::Vector3d::Unit(axes[1]);
-  return v;
-}
-
 std::string config_caption(double theta_deg, double l_mm, const char* when) {
   char buf[96];
   std::snprintf(buf, sizeof buf, "theta_max=%g deg, l=%g mm, %s", theta_deg, l_mm, when);
@@ -720,6 +702,24 @@ fs::path find_shared_upwards(fs::path start) {
 }
 
 }  // namespace
+
+/// A camera looking along the thinnest axis of the wall's bounding box, the widest axis across.
+render::View fitted_view(const TriangleMesh& wall) {
+  Eigen::Vector3d lo = Eigen::Vector3d::Constant(std::numeric_limits<double>::infinity()), hi = -lo;
+  for (const auto& v : wall.vertices) {
+    lo = lo.cwiseMin(v);
+    hi = hi.cwiseMax(v);
+  }
+  const Eigen::Vector3d ext = hi - lo;
+  int axes[3] = {0, 1, 2};
+  std::sort(axes, axes + 3, [&](int a, int b) { return ext[a] < ext[b]; });
+  render::View v;
+  v.direction = Eigen::Vector3d::Unit(axes[0]);
+  v.up = Eigen::Vector3d::Unit(axes[1]);
+  if (axes[1] == 2 || axes[2] == 2) v.up = Eigen::Vector3d::UnitZ();  // superior up when it is not the depth
+  if (std::abs(v.up.dot(v.direction)) > 0.9) v.up = Eigen::Vector3d::Unit(axes[1]);
+  return v;
+}
 
 fs::path default_shared_data_dir() {
   if (const char* env = std::getenv("GWSIM_SHARED_DATA"); env && *env) return env;

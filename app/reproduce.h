@@ -8,6 +8,8 @@
 #include "navigate_run.h"
 
 #include <gwsim/core/centerline.h>
+#include <gwsim/core/mesh.h>
+#include <gwsim/render/render.h>
 
 #include <nlohmann/json.hpp>
 
@@ -52,5 +54,9 @@ std::filesystem::path default_shared_data_dir();
 /// runs.csv, wires.json, fig9-<case>.png, fig10-vmtk.png, timings.json/.md, summary.json.
 /// Returns the summary (also written). Cases whose data is absent are skipped with a note.
 nlohmann::ordered_json run_reproduce(const ReproduceOptions& options, StagedOutput& out, Progress& progress);
+
+/// A camera looking along the thinnest axis of the wall's bounding box, the widest axis across
+/// (superior up when that is not the depth): the whole vessel fills the picture.
+render::View fitted_view(const TriangleMesh& wall);
 
 }  // namespace gwsim::app

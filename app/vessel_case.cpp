@@ -5,8 +5,11 @@
 #include <gwsim/core/error.h>
 #include <gwsim/geometry/centerline_io.h>
 #include <gwsim/geometry/mesh_io.h>
+#include <gwsim/geometry/mesh_mask.h>
 #include <gwsim/segmentation/image_io.h>
 #include <gwsim/segmentation/segment.h>
+
+#include <cmath>
 
 namespace gwsim::app {
 
@@ -18,6 +21,9 @@ void add_case_options(CLI::App* cmd, CaseCli& cli) {
   cmd->add_option("--mesh", cli.mesh, "Vessel wall surface")->group("Vessel");
   cmd->add_option("--mask", cli.mask, "Lumen mask / label volume")->group("Vessel");
   cmd->add_option("--mask-rule", cli.mask_rule, "Lumen voxels of --mask: nonzero, levelset, or labels 1,2")
+      ->capture_default_str()
+      ->group("Vessel");
+  cmd->add_option("--mask-voxel", cli.mask_voxel_mm, "Without --mask: voxel size of the mask made from the closed mesh (mm)")
       ->capture_default_str()
       ->group("Vessel");
   cmd->add_option("--centerline", cli.centerline, "Centerline (.vtp .json .mrk.json)")->group("Vessel");
@@ -39,9 +45,17 @@ VesselCase load_case(const CaseCli& cli) {
   geometry::MeshReadOptions mro;
   mro.file_frame = geometry::parse_frame(cli.input_frame, "--input-frame");
   vessel.wall = geometry::read_mesh(mesh, mro);
-  if (mask.empty()) throw InvalidInputError("--mask", "the lumen mask is needed (give --mask or --case)");
-  vessel.lumen = segmentation::mask_from_labels(segmentation::read_volume(mask),
-                                                parse_label_rule(cli.mask_rule, "--mask-rule"));
+  if (!mask.empty()) {
+    vessel.lumen = segmentation::mask_from_labels(segmentation::read_volume(mask),
+                                                  parse_label_rule(cli.mask_rule, "--mask-rule"));
+  } else {
+    if (!analyze_topology(vessel.wall).watertight())
+      throw InvalidInputError("--mask", "the lumen mask is needed: give --mask (or --case); " + mesh.string() +
+                                            " is not closed, so no mask can be made from it");
+    if (!(cli.mask_voxel_mm > 0.05) || !std::isfinite(cli.mask_voxel_mm))
+      throw InvalidInputError("--mask-voxel", "must be > 0.05 mm");
+    vessel.lumen = geometry::mask_from_closed_mesh(vessel.wall, cli.mask_voxel_mm);
+  }
   if (!centerline.empty()) {
     geometry::CenterlineReadOptions cro;
     cro.file_frame = mro.file_frame;

@@ -14,11 +14,14 @@ namespace gwsim::app {
 /// The case options shared by the navigation commands.
 struct CaseCli {
   std::string case_dir, mesh, mask, mask_rule = "nonzero", centerline, input_frame = "lps";
+  double mask_voxel_mm = 0.5;  ///< without a mask: voxel of the mask made from the closed mesh
 };
-/// Registers --case, --mesh, --mask, --mask-rule, --centerline, --input-frame (group "Vessel").
+/// Registers --case, --mesh, --mask, --mask-rule, --mask-voxel, --centerline, --input-frame
+/// (group "Vessel").
 void add_case_options(CLI::App* cmd, CaseCli& cli);
-/// Loads the case. Throws InvalidInputError naming the option when the mesh or mask is missing,
-/// and the readers' errors (naming the file) for bad files.
+/// Loads the case. Without a mask, a closed mesh gives one (geometry::mask_from_closed_mesh at
+/// mask_voxel_mm). Throws InvalidInputError naming the option when the mesh is missing or there
+/// is neither a mask nor a closed mesh, and the readers' errors (naming the file) for bad files.
 VesselCase load_case(const CaseCli& cli);
 
 /// The entry options shared by the navigation commands.

@@ -1,4 +1,4 @@
-// Relaxation time (gwsim::relax, CHOLMOD SQP) against IPOPT on the same problem.
+// Relaxation time (gwsim::relax, CHOLMOD interior point) against IPOPT on the same problem.
 //
 // Fixture: a long helical tube (helix radius 20 mm, pitch 30 mm, lumen radius 2.5 mm, wall
 // distance from its centerline via relax::CenterlineWallDistance); the start wire follows the

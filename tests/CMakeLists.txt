@@ -5,12 +5,14 @@ set(GWSIM_TEST_LIBS_geometry gwsim::geometry gwsim::segmentation nlohmann_json::
 set(GWSIM_TEST_LIBS_navigation gwsim::navigation gwsim::render gwsim::geometry gwsim::segmentation nlohmann_json::nlohmann_json)
 set(GWSIM_TEST_LIBS_relax gwsim::relax gwsim::navigation gwsim::geometry gwsim::segmentation nlohmann_json::nlohmann_json)
 set(GWSIM_TEST_LIBS_render gwsim::render gwsim::geometry gwsim::segmentation nlohmann_json::nlohmann_json)
+set(GWSIM_TEST_LIBS_selection gwsim::selection gwsim::navigation gwsim::geometry gwsim::segmentation nlohmann_json::nlohmann_json)
+set(GWSIM_TEST_LIBS_viewer gwsim::viewer gwsim::render gwsim::navigation gwsim::geometry gwsim::segmentation nlohmann_json::nlohmann_json)
 set(GWSIM_TEST_LIBS_app gwsim::geometry gwsim::segmentation nlohmann_json::nlohmann_json)
 
 add_library(gwsim_test_support INTERFACE)
 target_include_directories(gwsim_test_support INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/support)
 
-foreach(module core segmentation geometry render navigation relax app)
+foreach(module core segmentation geometry render navigation relax selection viewer app)
   file(GLOB _tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${module}/*_test.cpp)
   foreach(_src ${_tests})
     get_filename_component(_name ${_src} NAME_WE)

@@ -8,6 +8,7 @@
 #include <Eigen/Geometry>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <numbers>
 #include <sstream>
@@ -474,10 +475,16 @@ struct Navigator::Impl {
     full_fk(w);
     const int n = w.segment_count();
     const int f = std::max(first_free_joint(w), 1);
+    using Clock = std::chrono::steady_clock;
     for (int i = f; i < n; ++i) {
-      if (!detect(w, i)) continue;
+      const auto t0 = Clock::now();
+      const bool hit = detect(w, i);
+      st.detection_ms += std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+      if (!hit) continue;
       ++st.collisions;
+      const auto t1 = Clock::now();
       CancellationResult c = cancel(w, i);
+      st.cancellation_ms += std::chrono::duration<double, std::milli>(Clock::now() - t1).count();
       if (!c.cancelled) {
         st.verdict = c.verdict;
         return false;

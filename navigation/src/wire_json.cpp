@@ -1,6 +1,7 @@
 // JSON form of WireProperties (nlohmann-json stays in this file).
 #include <gwsim/core/error.h>
 #include <gwsim/core/file_util.h>
+#include <gwsim/core/json_fields.h>
 #include <gwsim/navigation/wire.h>
 
 #include <nlohmann/json.hpp>
@@ -8,7 +9,6 @@
 #include <cmath>
 #include <numbers>
 #include <ostream>
-#include <set>
 
 namespace gwsim::navigation {
 
@@ -16,53 +16,13 @@ namespace {
 
 using nlohmann::json;
 
-constexpr double kDeg = std::numbers::pi / 180.0;
 
-struct Reader {
-  const std::string& source;
-  [[noreturn]] void fail(const std::string& field, const std::string& reason) const {
-    throw InvalidInputError(source, field + ": " + reason);
-  }
-  void only(const json& obj, const std::string& prefix, const std::set<std::string>& allowed) const {
-    if (!obj.is_object()) fail(prefix.empty() ? "(top level)" : prefix, "must be an object");
-    for (const auto& [key, value] : obj.items())
-      if (!allowed.count(key)) fail(prefix + key, "unknown field");
-  }
-  double number(const json& obj, const std::string& key, const std::string& prefix, double fallback) const {
-    if (!obj.contains(key)) return fallback;
-    const json& v = obj.at(key);
-    if (!v.is_number()) fail(prefix + key, "must be a number");
-    const double d = v.get<double>();
-    if (!std::isfinite(d)) fail(prefix + key, "must be finite");
-    return d;
-  }
-  int integer(const json& obj, const std::string& key, const std::string& prefix, int fallback) const {
-    if (!obj.contains(key)) return fallback;
-    const json& v = obj.at(key);
-    if (!v.is_number_integer()) fail(prefix + key, "must be an integer");
-    const auto i = v.get<std::int64_t>();
-    if (i < -1000000000 || i > 1000000000) fail(prefix + key, "out of range");
-    return static_cast<int>(i);
-  }
-  // An angle given either as <base>_rad or <base>_deg (not both).
-  double angle(const json& obj, const std::string& base, const std::string& prefix, double fallback) const {
-    const bool r = obj.contains(base + "_rad"), d = obj.contains(base + "_deg");
-    if (r && d) fail(prefix + base, "give either " + base + "_rad or " + base + "_deg, not both");
-    if (r) return number(obj, base + "_rad", prefix, fallback);
-    if (d) return number(obj, base + "_deg", prefix, fallback) * kDeg;
-    return fallback;
-  }
-};
+using json_fields::Reader;
 
 }  // namespace
 
 WireProperties wire_properties_from_json(const std::string& text, const std::string& source) {
-  json j;
-  try {
-    j = json::parse(text);
-  } catch (const json::exception& e) {
-    throw InvalidInputError(source, std::string("not valid JSON: ") + e.what());
-  }
+  const json j = json_fields::parse(text, source);
   const Reader rd{source};
   rd.only(j, "",
           {"segment_length_mm", "radius_mm", "theta_max_rad", "theta_max_deg", "stiffness", "segment_count",
@@ -86,8 +46,7 @@ WireProperties wire_properties_from_json(const std::string& text, const std::str
     rd.only(t, "tip.",
             {"shape", "angle_rad", "angle_deg", "segments", "curvature_per_mm", "length_mm"});
     if (t.contains("shape")) {
-      if (!t.at("shape").is_string()) rd.fail("tip.shape", "must be a string");
-      const std::string s = t.at("shape").get<std::string>();
+      const std::string s = rd.string(t, "shape", "tip.", "");
       if (s == "straight") p.tip.shape = TipShape::Straight;
       else if (s == "angled") p.tip.shape = TipShape::Angled;
       else if (s == "j" || s == "J" || s == "j_shaped" || s == "J-shaped") p.tip.shape = TipShape::JShaped;

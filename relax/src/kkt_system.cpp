@@ -66,6 +66,10 @@ KktSystem::~KktSystem() {
 
 void KktSystem::clear_values() { std::fill(values_, values_ + static_cast<int*>(matrix_->p)[size_], 0.0); }
 
+void KktSystem::copy_values_from(const KktSystem& other) {
+  std::memcpy(values_, other.values_, sizeof(double) * static_cast<std::size_t>(static_cast<int*>(matrix_->p)[size_]));
+}
+
 bool KktSystem::factorize() {
   if (!cholmod_factorize(matrix_, factor_, &common_)) return false;
   if (common_.status != CHOLMOD_OK || factor_->minor < factor_->n) return false;

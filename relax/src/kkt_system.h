@@ -23,6 +23,8 @@ class KktSystem {
 
   int size() const { return size_; }
   void clear_values();
+  /// Copies the values of `other`, which must have been built from the same entries.
+  void copy_values_from(const KktSystem& other);
   /// The value slot of entry (r, c) (either order). Precondition: in the pattern.
   double& at(int r, int c) {
     if (r > c) std::swap(r, c);

@@ -1,4 +1,5 @@
-// Home-spring relaxation: SQP in joint-position space with a banded KKT system (CHOLMOD).
+// Home-spring relaxation: primal-dual interior point in joint-position space with a banded KKT
+// system (CHOLMOD).
 // The formulation is documented in relax.h.
 
 #include <gwsim/relax/relax.h>
@@ -165,92 +166,106 @@ void exact_energy(const Problem& pb, const std::vector<Vec3>& P, bool need_rot, 
 // ---------------------------------------------------------------------------------------------
 // Wall values along the free part of the chain.
 struct WallState {
-  std::vector<double> joint_d;  // index j - f, j = f..N (j = f is fixed: only used for segment f)
+  std::vector<double> joint_d;  // index j - f, j = f..N (j = f is fixed: only bounds segment f)
   std::vector<Vec3> joint_g;
-  std::vector<double> seg_s, seg_d;  // interior maximum of segment i (index i - f), when present
-  std::vector<Vec3> seg_g;
-  std::vector<char> seg_interior;  // the segment's largest distance lies strictly inside it
-  std::vector<double> seg_max;     // max over the whole segment (ends included)
+  std::vector<double> seg_max;     // largest wall value over segment a (ends included)
+  std::vector<char> seg_interior;  // that largest value lies strictly inside the segment
+  std::vector<double> seg_s, seg_d;  // where (segment parameter) and what, when interior
+  std::vector<Vec3> seg_g;           // gradient there
 };
 
-void eval_walls(const Problem& pb, const WallDistance& wall, const std::vector<Vec3>& P, bool gradients,
-                WallState& ws) {
+// Largest wall value along p0-p1 strictly inside the segment: the parabola through s = 0, 1/2, 1
+// and its vertex; a segment whose estimate comes within `near_level` of the wall (wall value above
+// it) is sampled at 16 intervals and its two best local maxima refined by golden section, as the
+// parabola misses creases of the wall (a tube around a polyline has one at every node on the
+// inner side of a bend) and bumps shorter than the segment; only a segment whose parabola is
+// concave is searched so. Returns false when the ends are the largest.
+bool interior_max(const WallDistance& wall, const Vec3& p0, const Vec3& p1, double d0, double d1, double near_level,
+                  double& s_out, double& d_out) {
+  auto at = [&](double s) { return wall.evaluate((1 - s) * p0 + s * p1, nullptr); };
+  const double dm = at(0.5);
+  double best_s = 0.5, best_d = dm;
+  const double A = 2 * d0 - 4 * dm + 2 * d1, B = -3 * d0 + 4 * dm - d1;
+  if (A < 0) {
+    const double s = -B / (2 * A);
+    if (s > 0.02 && s < 0.98 && std::abs(s - 0.5) > 1e-3) {
+      const double ds = at(s);
+      if (ds > best_d) best_s = s, best_d = ds;
+    }
+  }
+  // Only where the wall values bend down along the segment can the interior beat the ends.
+  if (A < 0 && std::max({best_d, d0, d1}) > near_level) {
+    // Several crease peaks can share a segment: sample 16 intervals and refine the two highest
+    // local maxima of the samples (and the parabola's vertex) by golden section.
+    constexpr int K = 16;
+    std::array<double, K + 1> v{};
+    v[0] = d0;
+    v[K] = d1;
+    for (int k = 1; k < K; ++k) v[k] = k == K / 2 ? dm : at(static_cast<double>(k) / K);
+    std::array<int, 2> top = {-1, -1};
+    for (int k = 1; k < K; ++k) {
+      if (v[k] < v[k - 1] || v[k] < v[k + 1]) continue;
+      if (top[0] < 0 || v[k] > v[top[0]]) top[1] = top[0], top[0] = k;
+      else if (top[1] < 0 || v[k] > v[top[1]]) top[1] = k;
+    }
+    auto refine = [&](double centre) {
+      constexpr double g = 0.6180339887498949;
+      double lo = std::max(0.0, centre - 1.0 / K), hi = std::min(1.0, centre + 1.0 / K);
+      double x1 = hi - g * (hi - lo), x2 = lo + g * (hi - lo);
+      double f1 = at(x1), f2 = at(x2);
+      for (int it = 0; it < 12; ++it) {
+        if (f1 > best_d) best_s = x1, best_d = f1;
+        if (f2 > best_d) best_s = x2, best_d = f2;
+        if (f1 >= f2) {
+          hi = x2, x2 = x1, f2 = f1;
+          x1 = hi - g * (hi - lo);
+          f1 = at(x1);
+        } else {
+          lo = x1, x1 = x2, f1 = f2;
+          x2 = lo + g * (hi - lo);
+          f2 = at(x2);
+        }
+      }
+      if (f1 > best_d) best_s = x1, best_d = f1;
+      if (f2 > best_d) best_s = x2, best_d = f2;
+    };
+    const double vertex = best_s;
+    for (int t : top)
+      if (t > 0) {
+        if (v[t] > best_d) best_s = static_cast<double>(t) / K, best_d = v[t];
+        refine(static_cast<double>(t) / K);
+      }
+    if (top[0] < 0 || std::abs(vertex - static_cast<double>(top[0]) / K) > 1.0 / K) refine(vertex);
+  }
+  if (!(best_d > std::max(d0, d1)) || best_s <= 0.0 || best_s >= 1.0) return false;
+  s_out = best_s;
+  d_out = best_d;
+  return true;
+}
+
+void eval_walls(const Problem& pb, const WallDistance& wall, const std::vector<Vec3>& P, WallState& ws) {
   const int n = pb.n, f = pb.f;
   ws.joint_d.resize(n + 1);
   ws.joint_g.resize(n + 1);
-  ws.seg_s.resize(n);
+  ws.seg_s.assign(n, 0.5);
   ws.seg_d.resize(n);
   ws.seg_g.resize(n);
   ws.seg_interior.assign(n, 0);
   ws.seg_max.resize(n);
-  for (int a = 0; a <= n; ++a)
-    ws.joint_d[a] = wall.evaluate(P[f + a], gradients && a > 0 ? &ws.joint_g[a] : nullptr);
+  const double near_level = -pb.r - 0.02 * pb.l;
+  for (int a = 0; a <= n; ++a) ws.joint_d[a] = wall.evaluate(P[f + a], a > 0 ? &ws.joint_g[a] : nullptr);
   for (int a = 0; a < n; ++a) {
-    const Vec3& p0 = P[f + a];
-    const Vec3& p1 = P[f + a + 1];
     const double d0 = ws.joint_d[a], d1 = ws.joint_d[a + 1];
-    const double dm = wall.evaluate(0.5 * (p0 + p1), nullptr);
-    // Parabola through s = 0, 1/2, 1; its vertex, when a maximum inside, refines the estimate.
-    const double A = 2 * d0 - 4 * dm + 2 * d1, B = -3 * d0 + 4 * dm - d1;
-    double best_s = 0.5, best_d = dm;
-    if (A < 0) {
-      const double s = -B / (2 * A);
-      if (s > 0.02 && s < 0.98 && std::abs(s - 0.5) > 1e-3) {
-        const double ds = wall.evaluate((1 - s) * p0 + s * p1, nullptr);
-        if (ds > best_d) best_s = s, best_d = ds;
-      }
-    }
-    const double ends = std::max(d0, d1);
-    ws.seg_max[a] = std::max(ends, best_d);
-    if (best_d > ends) {
+    double s = 0.5, d = 0;
+    ws.seg_max[a] = std::max(d0, d1);
+    if (interior_max(wall, P[f + a], P[f + a + 1], d0, d1, near_level, s, d)) {
       ws.seg_interior[a] = 1;
-      ws.seg_s[a] = best_s;
-      ws.seg_d[a] = gradients ? wall.evaluate((1 - best_s) * p0 + best_s * p1, &ws.seg_g[a]) : best_d;
+      ws.seg_s[a] = s;
+      ws.seg_d[a] = wall.evaluate((1 - s) * P[f + a] + s * P[f + a + 1], &ws.seg_g[a]);
+      ws.seg_max[a] = std::max(ws.seg_max[a], ws.seg_d[a]);
     }
   }
 }
-
-// Largest wall value strictly inside segment p0-p1 from the parabola through s = 0, 1/2, 1 and
-// its vertex (as eval_walls); -inf when the ends are the largest.
-double segment_interior_max_of(const WallDistance& wall, const Vec3& p0, const Vec3& p1) {
-  const double d0 = wall.evaluate(p0, nullptr), d1 = wall.evaluate(p1, nullptr);
-  const double dm = wall.evaluate(0.5 * (p0 + p1), nullptr);
-  const double A = 2 * d0 - 4 * dm + 2 * d1, B = -3 * d0 + 4 * dm - d1;
-  double best = dm;
-  if (A < 0) {
-    const double s = -B / (2 * A);
-    if (s > 0.02 && s < 0.98 && std::abs(s - 0.5) > 1e-3) best = std::max(best, wall.evaluate((1 - s) * p0 + s * p1, nullptr));
-  }
-  return best > std::max(d0, d1) ? best : -std::numeric_limits<double>::infinity();
-}
-
-// Total violation (mm-ish): walls past r - tol and bends past theta_max + tol, over the free part.
-double violation(const Problem& pb, const WallState& ws, const ExactState& es, const RelaxOptions& o) {
-  double v = 0;
-  for (int a = 0; a < pb.n; ++a) v += std::max(0.0, ws.seg_max[a] + pb.r - o.wall_tolerance_mm);
-  v += pb.l * std::max(0.0, es.angle_excess - o.angle_tolerance_rad);
-  return v;
-}
-
-// ---------------------------------------------------------------------------------------------
-// Constraint slots. Free position p_j (j = f+1..N) is block b = j - f - 1; block b holds
-// [p_j (3), L: length of segment j-1, W: wall at p_j, S: interior wall point of segment j-1,
-//  T: bend of joint j-1]. Every constraint sits after all the positions it involves.
-enum Slot { kL = 0, kW = 1, kS = 2, kT = 3, kSlots = 4 };
-constexpr int kBlock = 3 + kSlots;
-
-struct Row {
-  std::array<Vec3, 3> a;  // coefficients on blocks b-2, b-1, b
-  double c = 0;           // value (<= 0 feasible; = 0 for lengths)
-  bool present = false;
-};
-
-struct Rows {
-  std::array<std::vector<Row>, kSlots> rows;
-  void resize(int n) {
-    for (auto& v : rows) v.assign(n, Row{});
-  }
-};
 
 Mat3 psd(const Mat3& H) {
   Eigen::SelfAdjointEigenSolver<Mat3> es(H);
@@ -263,6 +278,29 @@ Vec3 chord(const Problem& pb, const std::vector<Vec3>& P, const Mat3& R, int i) 
   return ((P[i + 1] - P[i]) - R * (P[i] - P[i - 1])) / pb.l;
 }
 
+// ---------------------------------------------------------------------------------------------
+// Inequality constraints v(x) < bound, one of each kind per free block a (free joint j = f+1+a):
+//   W: wall at joint j          v = dist(p_j) + r                        (block a)
+//   S: interior wall maximum of segment a = (p_{j-1}, p_j)   v = dist(q) + r (blocks a-1, a)
+//   T: bend of joint i = j - 1  v = s_theta (|d_i|^2 - u_max)              (blocks a-2, a-1, a)
+// Each is either in barrier mode (strictly feasible, multiplier z) or, while a start outside the
+// lumen / past theta_max is being restored, in penalty mode.
+enum Kind { kW = 0, kS = 1, kT = 2, kKinds = 3 };
+constexpr int kBlock = 4;  // p_j (3) + multiplier of the length of segment j-1
+
+struct Con {
+  std::array<Vec3, 3> a;  // gradient on blocks a-2, a-1, a
+  double v = 0;           // value at the current iterate
+  double bound = 0;
+  double z = 0;  // barrier multiplier (N)
+  double s_param = 0.5;
+  bool present = false;
+  bool penalty = false;
+  bool has_hess = false;
+  Mat3 hess;  // psd curvature of v (walls) at the current iterate, when it matters
+  double slack() const { return bound - v; }
+};
+
 class Solver {
  public:
   Solver(const Problem& pb, const WallDistance& wall, const RelaxOptions& o, int max_iter, double step_tol)
@@ -270,140 +308,171 @@ class Solver {
     const int n = pb.n;
     size_ = kBlock * n;
     std::vector<std::pair<int, int>> e;
-    auto add_block_pair = [&](int ba, int bb) {
-      if (ba < 0 || bb < 0) return;
-      for (int x = 0; x < 3; ++x)
-        for (int y = 0; y < 3; ++y) e.emplace_back(kBlock * ba + x, kBlock * bb + y);
-    };
     for (int b = 0; b < n; ++b) {
-      for (int d = 0; d <= 2; ++d) add_block_pair(b - d, b);
-      for (int s = 0; s < kSlots; ++s) {
-        const int col = kBlock * b + 3 + s;
-        e.emplace_back(col, col);
-        for (int k = 0; k < 3; ++k) {
-          const int blk = b - 2 + k;
-          if (blk < 0) continue;
-          for (int x = 0; x < 3; ++x) e.emplace_back(kBlock * blk + x, col);
-        }
+      for (int d = 0; d <= 2; ++d) {
+        const int c = b - d;
+        if (c < 0) continue;
+        for (int x = 0; x < 3; ++x)
+          for (int y = 0; y < 3; ++y) e.emplace_back(kBlock * c + x, kBlock * b + y);
       }
+      const int col = kBlock * b + 3;
+      e.emplace_back(col, col);
+      for (int c = std::max(0, b - 1); c <= b; ++c)
+        for (int x = 0; x < 3; ++x) e.emplace_back(kBlock * c + x, col);
     }
-    kkt_ = std::make_unique<detail::KktSystem>(size_, std::move(e));
-    rows_.resize(n);
-    nu_.assign(kSlots, std::vector<double>(n, 0.0));
-    active_.assign(kSlots, std::vector<char>(n, 0));
-    dropped_.assign(kSlots, std::vector<char>(n, 0));
+    kkt_ = std::make_unique<detail::KktSystem>(size_, e);
+    kkt_projection_ = std::make_unique<detail::KktSystem>(size_, std::move(e));
     h_scale_ = (pb.k + pb.kh * pb.l * pb.l) / (pb.l * pb.l);
+    e_scale_ = h_scale_ * pb.l * pb.l;  // N*mm: energy / barrier parameter scale
     eps_ = 1e-10 * h_scale_;
-    margin_ = 0.5 * o.wall_tolerance_mm;
+    for (auto& c : cons_) c.assign(n, Con{});
+    nu_.assign(n, 0.0);
+    rho_ = 1e6 * h_scale_;
+    const double tol = o.wall_tolerance_mm;
+    nominal_[kW] = nominal_[kS] = 0.5 * tol;
+    nominal_[kT] = 0.0;
+    tolerance_[kW] = tolerance_[kS] = tol;
+    const double u_tol = 2.0 - 2.0 * std::cos(std::min(pb.theta_max + o.angle_tolerance_rad, 3.0));
+    tolerance_[kT] = pb.s_theta * (u_tol - pb.u_max);
   }
 
   RelaxStatus run(std::vector<Vec3>& P, int& iterations, int& factorizations, double& last_step) {
-    ExactState es;
-    WallState ws;
+    const int n = pb_.n;
+    ExactState es, es_t;
+    WallState ws, ws_t;
     exact_energy(pb_, P, true, es);
-    eval_walls(pb_, wall_, P, true, ws);
-    double energy = es.total();
-    double viol = violation(pb_, ws, es, o_);
+    eval_walls(pb_, wall_, P, ws);
+    init_bounds(P, es, ws);
+    mu_ = 1e-4 * e_scale_;
+    const double mu_min = 1e-11 * e_scale_;
     double tau = 1e-9 * h_scale_;
     const double tau_min = tau;
     iterations = 0;
     factorizations_ = 0;
     last_step = 0;
     RelaxStatus status = RelaxStatus::MaxIterations;
-    std::vector<Vec3> trial(P.size()), stepped(P.size()), best(P.size());
-    ExactState es_t;
-    WallState ws_t;
+    std::vector<Vec3> trial, best = P;
+    start_feasible_ = all_ok();
+    double best_energy = start_feasible_ ? es.total() : std::numeric_limits<double>::infinity();
+    std::vector<double> z_plus(static_cast<std::size_t>(kKinds * n), 0.0);
     while (iterations < max_iter_) {
-      energy_ = energy;
-      viol_ = viol;
-      bool accepted = false;
-      bool converged = false;
-      int blocking_rounds = 0;
-      for (int retry = 0; retry < 8 && !accepted; ++retry) {
-        if (blocking_rounds == 0) build_rows(P, es, ws);
-        if (!solve_qp(P, es, tau)) {
+      build_constraints(P, es, ws);
+      const bool feasible = all_ok();
+      // Monotone barrier update (Fiacco-McCormick as in IPOPT): shrink mu once the barrier
+      // problem is solved to 10 mu, superlinearly (mu^1.5 in units of e_scale).
+      auto decrease_mu = [&] {
+        const double m = mu_ / e_scale_;
+        mu_ = std::max(mu_min, e_scale_ * std::min(0.2 * m, std::pow(m, 1.5)));
+      };
+      if (feasible)
+        while (mu_ > mu_min && barrier_error(P, es) <= 10.0 * mu_ / e_scale_) decrease_mu();
+      double phi = 0;
+      bool accepted = false, converged = false;
+      double alpha = 0;
+      for (int retry = 0; retry < 6 && !accepted && !converged; ++retry) {
+        phi = merit(es, ws, nullptr);  // mu may have changed
+        assemble(P, es, tau);
+        ++factorizations_;
+        if (!kkt_->factorize()) {
           tau = std::max(tau * 100, 1e-6 * h_scale_);
           continue;
         }
-        double move = 0;
-        for (int b = 0; b < pb_.n; ++b) move = std::max(move, step_[b].norm());
-        last_step = move;
-        const bool small = move <= step_tol_ && viol == 0.0;
-        const double max_step = o_.max_step_mm > 0 ? o_.max_step_mm : 0.5 * pb_.l;
-        const double scale = move > max_step ? max_step / move : 1.0;
-        last_scaled_ = scale < 1.0;
-        // Line search on the exact energy, feasibility checked after re-projection.
-        double alpha = scale;
-        bool blocked = false;
-        for (int ls = 0; ls < o_.max_line_search_steps && !accepted; ++ls, alpha *= 0.5) {
-          make_trial(P, alpha, stepped);
-          // Second-order correction first (lengths and working-set residuals at the trial point,
-          // same factorisation), so the sequential length re-projection hardly shifts the chain.
-          const bool corrected = o_.second_order_correction && correct(stepped, trial);
-          if (!corrected) reproject(stepped, trial);
-          last_alpha_ = alpha;
-          if (try_accept(trial, energy, viol, alpha, es_t, ws_t)) {
-            accepted = true;
-            break;
-          }
-          // Points that slid past a curved wall: push them back along the wall normal and
-          // re-project the lengths (a projected step) before giving up the step length.
-          if (viol == 0.0 && project_walls(trial, ws_t, projected_)) {
-            if (try_accept(projected_, energy, viol, alpha, es_p_, ws_p_)) {
-              trial.swap(projected_);
-              std::swap(es_t, es_p_);
-              std::swap(ws_t, ws_p_);
-              accepted = true;
-              break;
-            }
-          }
-          // Constraints outside the working set that the full step runs into: add them and
-          // re-solve (a nonlinear active-set update) instead of crawling with tiny steps.
-          if (ls == 0 && blocking_rounds < 4 && add_blocking(P, ws_t, es_t)) {
-            blocked = true;
-            break;
-          }
-          if (corrected) {
-            reproject(stepped, trial);
-            if (try_accept(trial, energy, viol, alpha, es_t, ws_t)) {
-              accepted = true;
-              last_alpha_ = -alpha;
-              break;
-            }
-          }
-          if (small || no_descent()) break;  // nothing left to gain: done
-        }
-        if (blocked) {
-          ++blocking_rounds;
-          --retry;
+        kkt_->solve(rhs_, sol_, shift_, 1);
+        bool finite = true;
+        for (double x : sol_) finite = finite && std::isfinite(x);
+        if (!finite) {
+          tau = std::max(tau * 100, 1e-6 * h_scale_);
           continue;
         }
-        // A model step that predicts no energy decrease (only the working set's aim point
-        // moves it) is a KKT point to rounding: halving it or damping it gains nothing.
-        if (small || (!accepted && no_descent())) {
+        double move = 0, slope = 0;
+        step_.resize(n);
+        for (int b = 0; b < n; ++b) {
+          step_[b] = Vec3(sol_[kBlock * b], sol_[kBlock * b + 1], sol_[kBlock * b + 2]);
+          move = std::max(move, step_[b].norm());
+          slope += grad_[b].dot(step_[b]);
+        }
+        last_step = move;
+        // A step below the tolerance solves the barrier problem as well as the optimality error
+        // can tell (it stalls at rounding level on long chains): next mu, or done at the floor.
+        if (feasible && move <= step_tol_) {
+          if (mu_ > mu_min) {
+            decrease_mu();
+            --retry;
+            continue;
+          }
           converged = true;
           break;
         }
-        if (!accepted) tau = std::max(tau * 1000, 1e-3 * h_scale_);
-        blocking_rounds = 0;
+        const bool at_floor = feasible && mu_ <= mu_min;
+        // Step length: the cap on a joint's move and the fraction to the boundary of the
+        // linearised barrier constraints.
+        const double max_step = o_.max_step_mm > 0 ? o_.max_step_mm : 0.5 * pb_.l;
+        double a_max = move > max_step ? max_step / move : 1.0;
+        const double ftb = std::max(0.99, 1.0 - mu_ / e_scale_);
+        for (int k = 0; k < kKinds; ++k)
+          for (int b = 0; b < n; ++b) {
+            const Con& c = cons_[k][b];
+            if (!c.present || c.penalty) continue;
+            const double lin = lin_change(c, b);
+            if (lin > 0) a_max = std::min(a_max, ftb * c.slack() / lin);
+          }
+        alpha = a_max;
+        for (int ls = 0; ls < o_.max_line_search_steps; ++ls, alpha *= 0.5) {
+          make_trial(P, alpha, trial);
+          exact_energy(pb_, trial, true, es_t);
+          eval_walls(pb_, wall_, trial, ws_t);
+          if (!admissible(es_t, ws_t)) {
+            // A step along curved walls leaves the lumen at second order: project it back
+            // (what the linear model meant) before giving up the step length.
+            bool ok = false;
+            for (int round = 0; round < 2 && !ok; ++round) {
+              if (!project(P, ws, alpha, ftb, trial, es_t, ws_t)) break;
+              ok = admissible(es_t, ws_t);
+            }
+            if (!ok) continue;
+          }
+          const double phi_t = merit(es_t, ws_t, nullptr);
+          if (!std::isfinite(phi_t)) continue;
+          if (phi_t <= phi + 1e-4 * alpha * std::min(slope, 0.0) &&
+              (phi_t < phi || (at_floor && phi_t <= phi))) {
+            accepted = true;
+            break;
+          }
+        }
+        if (accepted) {
+          // Multipliers: z+ = w a.dx + mu / s, stepped with the fraction to the boundary.
+          double a_z = 1.0;
+          for (int k = 0; k < kKinds; ++k)
+            for (int b = 0; b < n; ++b) {
+              Con& c = cons_[k][b];
+              if (!c.present || c.penalty) continue;
+              const double s = c.slack();
+              const double zp = c.z / s * lin_change(c, b) + mu_ / s;
+              z_plus[k * n + b] = zp;
+              if (zp < c.z) a_z = std::min(a_z, ftb * c.z / (c.z - zp));
+            }
+          for (int k = 0; k < kKinds; ++k)
+            for (int b = 0; b < n; ++b) {
+              Con& c = cons_[k][b];
+              if (c.present && !c.penalty) c.z += a_z * (z_plus[k * n + b] - c.z);
+            }
+          for (int b = 0; b < n; ++b) nu_[b] = sol_[kBlock * b + 3];
+        } else if (feasible && alpha * move <= 10 * step_tol_) {
+          // No acceptable step although the model's is tiny: a KKT point of this barrier problem
+          // to rounding (merit changes at the noise level of its many log terms).
+          if (mu_ > mu_min) {
+            decrease_mu();
+          } else {
+            converged = true;
+          }
+        } else {
+          tau = std::max(tau * 100, 1e-6 * h_scale_);
+        }
       }
-      if (debug_) std::fprintf(stderr, "it %d E %.10g viol %.3g step %.3g alpha %.3g tau %.3g act %d passes %d acc %d\n", iterations, energy, viol, last_step, last_alpha_, tau, active_count(), last_passes_, accepted ? 1 : 0);
-      if (accepted) {
-        P.swap(trial);
-        std::swap(es, es_t);
-        std::swap(ws, ws_t);
-        // The accepted point's walls with gradients and rotations for the next model.
-        exact_energy(pb_, P, true, es);
-        eval_walls(pb_, wall_, P, true, ws);
-        energy = es.total();
-        viol = violation(pb_, ws, es, o_);
-        ++iterations;
-        // Levenberg-Marquardt control of the damping: a long chain has very soft global modes
-        // along which the local model (tangent-plane walls) is valid only nearby.
-        const double a = std::abs(last_alpha_);
-        if (a < 0.2 || last_scaled_) tau = std::min(std::max(tau * 10, 1e-6 * h_scale_), 1e6 * h_scale_);
-        else if (a > 0.99) tau = std::max(tau * 0.25, tau_min);
-      }
+      if (debug_)
+        std::fprintf(stderr, "it %d E %.12g mu %.3g step %.3g alpha %.3g tau %.3g acc %d feas %d err %.3g\n", iterations,
+                     es.total(), mu_ / e_scale_, last_step, alpha, tau, accepted ? 1 : 0, feasible ? 1 : 0,
+                     feasible ? barrier_error(P, es) : -1.0);
       if (converged) {
         status = RelaxStatus::Converged;
         break;
@@ -412,208 +481,287 @@ class Solver {
         status = RelaxStatus::LineSearchFailed;
         break;
       }
+      P.swap(trial);
+      std::swap(es, es_t);
+      std::swap(ws, ws_t);
+      ++iterations;
+      update_modes(es, ws);
+      if (all_ok() && es.total() < best_energy) {
+        best_energy = es.total();
+        best = P;
+      }
+      if (alpha >= 0.99) tau = std::max(0.25 * tau, tau_min);
+      else if (alpha < 0.1) tau = std::min(tau * 10, 1e6 * h_scale_);
+      if (mu_ <= mu_min && all_ok() && alpha * last_step <= step_tol_ && alpha >= 0.99) {
+        status = RelaxStatus::Converged;
+        break;
+      }
     }
+    // The lowest-energy feasible iterate (the start included when it was feasible): the barrier
+    // keeps contacts a distance mu / z off the wall, so a start already at the optimum must not
+    // come back a rounding error worse.
+    if (std::isfinite(best_energy) && best_energy < energy_of(P)) P = best;
     factorizations = factorizations_;
     return status;
   }
 
-  // Moves the free points of `T` that are nearer than r - margin to the wall back along the wall
-  // gradient (a segment's interior point by least-norm moves of its free ends), then restores
-  // exact lengths from the fixed end; a few rounds. False when nothing was violated or the
-  // violation is too large for a local fix (more than a tenth of l).
-  bool project_walls(const std::vector<Vec3>& T, const WallState& wt, std::vector<Vec3>& out) {
-    const int n = pb_.n, f = pb_.f;
-    const double tol = o_.wall_tolerance_mm;
-    double worst = 0;
-    for (int a = 0; a < n; ++a) worst = std::max(worst, wt.seg_max[a] + pb_.r);
-    if (worst <= tol || worst > 0.1 * pb_.l) return false;
-    out = T;
-    const double target = -pb_.r - margin_;
-    for (int round = 0; round < 6; ++round) {
-      bool moved = false;
-      for (int a = 0; a < n; ++a) {
-        const int j1 = f + a + 1;  // segment a runs from joint j1 - 1 to j1 (joint f is fixed)
-        Vec3 g;
-        const double d1 = wall_.evaluate(out[j1], &g);
-        if (d1 > target && g.squaredNorm() > 0) {
-          out[j1] -= (d1 - target) / g.squaredNorm() * g;
-          moved = true;
-        }
-        const double sm = segment_interior_max(out[j1 - 1], out[j1]);
-        if (sm > target) {
-          // Locate the interior maximum again for its gradient.
-          double best_s = 0.5, best_d = -std::numeric_limits<double>::infinity();
-          for (int k = 1; k < 8; ++k) {
-            const double sk = k / 8.0;
-            const double dk = wall_.evaluate((1 - sk) * out[j1 - 1] + sk * out[j1], nullptr);
-            if (dk > best_d) best_d = dk, best_s = sk;
-          }
-          const double sp = best_s;
-          const double ds = wall_.evaluate((1 - sp) * out[j1 - 1] + sp * out[j1], &g);
-          const double excess = std::max(ds, sm) - target;
-          if (excess > 0 && g.squaredNorm() > 0) {
-            const bool first_fixed = j1 - 1 <= f;
-            const double w0 = first_fixed ? 0.0 : 1 - sp, w1 = sp;
-            const double nrm = w0 * w0 + w1 * w1;
-            const Vec3 dq = -excess / g.squaredNorm() * g;
-            if (!first_fixed) out[j1 - 1] += (w0 / nrm) * dq;
-            out[j1] += (w1 / nrm) * dq;
-            moved = true;
-          }
-        }
-      }
-      if (!moved) break;
-      // Lengths by symmetric Gauss-Seidel sweeps (both free ends of a segment move), which keep
-      // the fix local; a sequential re-projection from the fixed end would carry every length
-      // change down the whole chain.
-      for (int sweep = 0; sweep < 8; ++sweep) {
-        const bool forward = sweep % 2 == 0;
-        for (int a0 = 0; a0 < n; ++a0) {
-          const int a = forward ? a0 : n - 1 - a0;
-          const int j1 = f + a + 1;
-          const Vec3 e = out[j1] - out[j1 - 1];
-          const double len = e.norm();
-          if (!(len > 1e-12)) continue;
-          const Vec3 corr = ((len - pb_.l) / len) * e;
-          if (j1 - 1 > f) {
-            out[j1 - 1] += 0.5 * corr;
-            out[j1] -= 0.5 * corr;
-          } else {
-            out[j1] -= corr;
-          }
-        }
-      }
-      std::vector<Vec3> tmp;
-      reproject(out, tmp);
-      if (debug_) {
-        double shift = 0;
-        for (std::size_t q = 0; q < out.size(); ++q) shift = std::max(shift, (tmp[q] - out[q]).norm());
-        WallState w2;
-        eval_walls(pb_, wall_, tmp, false, w2);
-        double v2 = 0;
-        int at = -1;
-        for (int a = 0; a < n; ++a)
-          if (w2.seg_max[a] + pb_.r > v2) v2 = w2.seg_max[a] + pb_.r, at = a;
-        std::fprintf(stderr, "    project round %d worst-before %.3g reproject-shift %.3g worst %.3g at %d\n", round, worst, shift, v2, at);
-      }
-      out.swap(tmp);
-    }
-    return true;
-  }
-
-  bool no_descent() const { return viol_ == 0.0 && slope_ >= -1e-10 * (1.0 + std::abs(energy_)); }
+  bool start_feasible() const { return start_feasible_; }
 
   int active_count() const {
-    int c = 0;
-    for (int s = kW; s < kSlots; ++s)
-      for (char a : active_[s]) c += a ? 1 : 0;
-    return c;
+    int count = 0;
+    for (const auto& kind : cons_)
+      for (const Con& c : kind) count += c.present && !c.penalty && c.slack() < 1e-5 * pb_.l ? 1 : 0;
+    return count;
   }
 
  private:
   int block_of(int joint) const { return joint - pb_.f - 1; }  // < 0: fixed
 
-  void build_rows(const std::vector<Vec3>& P, const ExactState& es, const WallState& ws) {
+  double energy_of(const std::vector<Vec3>& P) const {
+    ExactState es;
+    exact_energy(pb_, P, false, es);
+    return es.total();
+  }
+
+  // Value of constraint (k, b) at an exactly evaluated configuration; -inf when not defined.
+  double value(int k, int b, const ExactState& es, const WallState& ws) const {
+    switch (k) {
+      case kW: return ws.joint_d[b + 1] + pb_.r;
+      case kS: return ws.seg_max[b] + pb_.r;  // continuous as the interior maximum merges into an end
+      default: {
+        const int i = pb_.f + b;
+        if (i < 1) return -std::numeric_limits<double>::infinity();
+        const double dev = es.excess[i] + pb_.theta_max;
+        return pb_.s_theta * ((2.0 - 2.0 * std::cos(std::min(dev, 3.0))) - pb_.u_max);
+      }
+    }
+  }
+
+  // Bounds from the start: nominal unless the start sits between nominal and the tolerance (then
+  // halfway to the tolerance) or past the tolerance (penalty mode until restored).
+  void init_bounds(const std::vector<Vec3>& P, const ExactState& es, const WallState& ws) {
+    const int n = pb_.n;
+    seg_bound_.assign(n, nominal_[kS]);
+    seg_ok_.assign(n, 1);
+    for (int k = 0; k < kKinds; ++k)
+      for (int b = 0; b < n; ++b) {
+        Con& c = cons_[k][b];
+        c.bound = nominal_[k];
+        c.penalty = false;
+        if (k == kS) continue;
+        const double v = value(k, b, es, ws);
+        if (v >= nominal_[k]) {
+          if (v < tolerance_[k]) c.bound = 0.5 * (v + tolerance_[k]);
+          else c.penalty = true;
+        }
+      }
+    const double fixed_end = ws.joint_d[0] + pb_.r;
+    for (int b = 0; b < n; ++b) {
+      double bound = std::max(nominal_[kS], cons_[kW][b].bound);
+      if (b >= 1) bound = std::max(bound, cons_[kW][b - 1].bound);
+      if (b == 0 && fixed_end >= bound) bound = fixed_end + tolerance_[kS];  // the sheath end is given
+      const double v = ws.seg_max[b] + pb_.r;
+      if (v >= bound) {
+        if (v < std::max(bound, tolerance_[kS])) bound = 0.5 * (v + std::max(bound, tolerance_[kS]));
+        else seg_ok_[b] = 0;
+      }
+      if (v >= bound) seg_ok_[b] = 0;
+      seg_bound_[b] = bound;
+    }
+    (void)P;
+  }
+
+  bool all_ok() const {
+    for (int b = 0; b < pb_.n; ++b) {
+      if (!seg_ok_[b]) return false;
+      for (int k = 0; k < kKinds; ++k)
+        if (cons_[k][b].penalty && k != kS) return false;
+    }
+    return true;
+  }
+
+  // After an accepted step: constraints in penalty mode that are now strictly inside their bound
+  // join the barrier.
+  void update_modes(const ExactState& es, const WallState& ws) {
+    const int n = pb_.n;
+    for (int k = 0; k < kKinds; ++k) {
+      if (k == kS) continue;
+      for (int b = 0; b < n; ++b) {
+        Con& c = cons_[k][b];
+        if (!c.penalty) continue;
+        const double v = value(k, b, es, ws);
+        if (v < c.bound - 0.25 * (tolerance_[k] - nominal_[k]) - 1e-12 * pb_.l) {
+          c.penalty = false;
+          c.z = mu_ / (c.bound - v);
+        }
+      }
+    }
+    for (int b = 0; b < n; ++b)
+      if (!seg_ok_[b] && ws.seg_max[b] + pb_.r < seg_bound_[b] - 0.25 * nominal_[kS] - 1e-12 * pb_.l) seg_ok_[b] = 1;
+  }
+
+  // Constraint values and gradients at the current iterate; new barrier constraints get z = mu / s.
+  void build_constraints(const std::vector<Vec3>& P, const ExactState& es, const WallState& ws) {
     const int n = pb_.n, f = pb_.f;
-    chords_.resize(n);
-    seg_s_.assign(n, 0.5);
     rot_T_.assign(n, Mat3::Identity());
     for (int b = 0; b < n; ++b) {
-      const int j = f + 1 + b;  // the block's position
-      // Length of segment j-1, scaled: (|e|^2 - l^2) / (2 l), gradient e / l.
+      const int j = f + 1 + b;
       {
-        Row& R = rows_.rows[kL][b];
-        const Vec3 e = P[j] - P[j - 1];
-        const Vec3 t = e / pb_.l;
-        R.a = {Vec3::Zero(), b >= 1 ? Vec3(-t) : Vec3::Zero(), t};
-        R.c = (e.squaredNorm() - pb_.l * pb_.l) / (2 * pb_.l);
-        R.present = true;
+        Con& c = cons_[kW][b];
+        c.present = true;
+        c.v = value(kW, b, es, ws);
+        c.a = {Vec3::Zero(), Vec3::Zero(), ws.joint_g[b + 1]};
       }
       {
-        Row& R = rows_.rows[kW][b];
-        R.a = {Vec3::Zero(), Vec3::Zero(), ws.joint_g[b + 1]};
-        R.c = ws.joint_d[b + 1] + pb_.r;
-        R.present = true;
-      }
-      {
-        Row& R = rows_.rows[kS][b];
-        R.present = ws.seg_interior[b] != 0;
-        if (R.present) {
+        Con& c = cons_[kS][b];
+        const bool was = c.present && !c.penalty;
+        c.present = ws.seg_interior[b] != 0;
+        c.bound = seg_bound_[b];
+        c.penalty = !seg_ok_[b];
+        if (c.present) {
           const double s = ws.seg_s[b];
-          seg_s_[b] = s;
-          R.a = {Vec3::Zero(), b >= 1 ? Vec3((1 - s) * ws.seg_g[b]) : Vec3::Zero(), s * ws.seg_g[b]};
-          R.c = ws.seg_d[b] + pb_.r;
-        } else {
-          R.a = {Vec3::Zero(), Vec3::Zero(), Vec3::Zero()};
-          R.c = -1;
+          c.s_param = s;
+          c.v = ws.seg_d[b] + pb_.r;
+          c.a = {Vec3::Zero(), b >= 1 ? Vec3((1 - s) * ws.seg_g[b]) : Vec3::Zero(), s * ws.seg_g[b]};
+          if (!c.penalty && !was) c.z = mu_ / c.slack();
         }
       }
       {
-        // Bend of joint i = j-1 in chord form: s_theta (|d_i|^2 - u_max); d_i involves p_{i-1}, p_i, p_{i+1}.
+        Con& c = cons_[kT][b];
         const int i = j - 1;
-        Row& R = rows_.rows[kT][b];
-        R.present = i >= 1;
-        if (R.present) {
+        c.present = i >= 1;
+        if (c.present) {
           const Mat3& Ri = es.rest_rot[i];
           rot_T_[b] = Ri;
           const Vec3 d = chord(pb_, P, Ri, i);
-          chords_[b] = d;
-          const Vec3 w = 2 * pb_.s_theta * d / pb_.l;  // times C_a^T
-          R.a = {b >= 2 ? Vec3(Ri.transpose() * w) : Vec3::Zero(),
-                 b >= 1 ? Vec3(-(w + Ri.transpose() * w)) : Vec3::Zero(), w};
-          R.c = pb_.s_theta * (d.squaredNorm() - pb_.u_max);
-        } else {
-          R.a = {Vec3::Zero(), Vec3::Zero(), Vec3::Zero()};
-          R.c = -1;
+          const Vec3 w = 2 * pb_.s_theta * d / pb_.l;
+          c.a = {b >= 2 ? Vec3(Ri.transpose() * w) : Vec3::Zero(), b >= 1 ? Vec3(-(w + Ri.transpose() * w)) : Vec3::Zero(),
+                 w};
+          c.v = value(kT, b, es, ws);
         }
       }
+      for (int k = 0; k < kKinds; ++k) {
+        Con& c = cons_[k][b];
+        if (k != kS && c.present && !c.penalty && c.z <= 0) c.z = mu_ / c.slack();
+        // Keep the primal-dual multiplier within a factor of the primal one (IPOPT's kappa_Sigma).
+        if (c.present && !c.penalty) {
+          const double zp = mu_ / c.slack();
+          c.z = std::clamp(c.z, zp * 1e-10, zp * 1e10);
+        }
+      }
+      // Wall curvature where the contact carries force (psd part: the Newton model stays convex).
+      const double z_min = 1e-6 * h_scale_ * pb_.l;
+      Con& cw = cons_[kW][b];
+      cw.has_hess = !cw.penalty && cw.z > z_min;
+      if (cw.has_hess) cw.hess = psd(wall_.hessian(P[j]));
+      Con& cs = cons_[kS][b];
+      cs.has_hess = cs.present && !cs.penalty && cs.z > z_min;
+      if (cs.has_hess) cs.hess = psd(wall_.hessian((1 - cs.s_param) * P[j - 1] + cs.s_param * P[j]));
     }
-    hess_cached_.assign(kSlots, std::vector<char>(n, 0));
-    hess_.assign(kSlots, std::vector<Mat3>(n, Mat3::Zero()));
-    // Wall curvature of the contacts that carried force in the last iteration.
-    wall_hess_.assign(kSlots, std::vector<Mat3>());
-    wall_hess_[kW].assign(n, Mat3::Zero());
-    wall_hess_[kS].assign(n, Mat3::Zero());
+  }
+
+  // a . dx of constraint (k, b) for the current step.
+  double lin_change(const Con& c, int b) const {
+    double lin = 0;
+    for (int k = 0; k < 3; ++k)
+      if (b - 2 + k >= 0) lin += c.a[k].dot(step_[b - 2 + k]);
+    return lin;
+  }
+
+  // Penalty target: a little inside the bound.
+  double target(const Con& c) const { return c.bound - std::max(o_.wall_tolerance_mm, 1e-4 * pb_.l); }
+
+  // Barrier merit E - mu sum log(bound - v) + penalty terms, from exact values; +inf when a
+  // barrier constraint is not strictly feasible.
+  double merit(const ExactState& es, const WallState& ws, double*) const {
+    double phi = es.total();
+    const int n = pb_.n;
+    for (int k = 0; k < kKinds; ++k)
+      for (int b = 0; b < n; ++b) {
+        const Con& c = cons_[k][b];
+        if (!c.present) continue;
+        const double v = value(k, b, es, ws);
+        if (c.penalty) {
+          const double e = v - target(c);
+          if (e > 0) phi += 0.5 * rho_ * e * e;
+        } else {
+          const double s = c.bound - v;
+          if (!(s > 0)) return std::numeric_limits<double>::infinity();
+          phi -= mu_ * std::log(s);
+        }
+      }
+    return phi;
+  }
+
+  // Trial acceptable: every restored segment, joint and bend strictly inside its bound.
+  bool admissible(const ExactState& es, const WallState& ws) const {
+    const int n = pb_.n;
     for (int b = 0; b < n; ++b) {
-      const int j = f + 1 + b;
-      if (active_[kW][b] && nu_[kW][b] > 0) wall_hess_[kW][b] = psd(wall_.hessian(P[j]));
-      if (rows_.rows[kS][b].present && active_[kS][b] && nu_[kS][b] > 0) {
-        const double sp = seg_s_[b];
-        wall_hess_[kS][b] = psd(wall_.hessian((1 - sp) * P[j - 1] + sp * P[j]));
+      if (seg_ok_[b] && !(ws.seg_max[b] + pb_.r < seg_bound_[b])) return false;
+      for (int k = 0; k < kKinds; ++k) {
+        const Con& c = cons_[k][b];
+        if (k == kS || c.penalty || (k == kT && pb_.f + b < 1)) continue;
+        if (!(value(k, b, es, ws) < c.bound)) return false;
       }
     }
-    // Working set: keep the previous one, add anything at or past its bound.
-    const double act = 1e-6 + o_.wall_tolerance_mm;
-    for (int s = kW; s < kSlots; ++s)
-      for (int b = 0; b < n; ++b) {
-        const Row& R = rows_.rows[s][b];
-        if (!R.present) active_[s][b] = 0;
-        else if (R.c > -act) active_[s][b] = 1;
+    return true;
+  }
+
+  // Barrier-problem optimality error (IPOPT's E_mu) in units of e_scale: dual residual
+  // grad E + A_L^T nu + sum z a, and complementarity s z - mu.
+  double barrier_error(const std::vector<Vec3>& P, const ExactState& es) {
+    const int n = pb_.n, f = pb_.f;
+    std::vector<Vec3> r(n, Vec3::Zero());
+    for (int i = std::max(f, 1); i < pb_.N; ++i) {
+      const Mat3& R = es.rest_rot[i];
+      const Vec3 d = chord(pb_, P, R, i);
+      double g1, g2;
+      pb_.chord.derivs(d.squaredNorm(), g1, g2);
+      const Vec3 gd = 2 * g1 * d;
+      const std::array<Mat3, 3> C = {R / pb_.l, -(Mat3::Identity() + R) / pb_.l, Mat3::Identity() / pb_.l};
+      const std::array<int, 3> blk = {block_of(i - 1), block_of(i), block_of(i + 1)};
+      for (int a = 0; a < 3; ++a)
+        if (blk[a] >= 0) r[blk[a]] += C[a].transpose() * gd;
+    }
+    double compl_err = 0;
+    for (int b = 0; b < n; ++b) {
+      const int j = f + 1 + b;
+      const Vec3 t = (P[j] - P[j - 1]) / pb_.l;
+      r[b] += nu_[b] * t;
+      if (b >= 1) r[b - 1] -= nu_[b] * t;
+      for (int k = 0; k < kKinds; ++k) {
+        const Con& c = cons_[k][b];
+        if (!c.present || c.penalty) continue;
+        for (int q = 0; q < 3; ++q)
+          if (b - 2 + q >= 0) r[b - 2 + q] += c.z * c.a[q];
+        compl_err = std::max(compl_err, std::abs(c.slack() * c.z - mu_));
+      }
+    }
+    double dual = 0;
+    for (const Vec3& v : r) dual = std::max(dual, v.cwiseAbs().maxCoeff());
+    return std::max(dual / (h_scale_ * pb_.l), compl_err / e_scale_);
+  }
+
+  void addH(int ba, int bb, const Mat3& M) {
+    if (ba < 0 || bb < 0) return;
+    if (ba > bb) {
+      addH(bb, ba, M.transpose());
+      return;
+    }
+    for (int x = 0; x < 3; ++x)
+      for (int y = 0; y < 3; ++y) {
+        if (ba == bb && x > y) continue;
+        kkt_->at(kBlock * ba + x, kBlock * bb + y) += M(x, y);
       }
   }
 
-  // Assembles H (Lagrangian Hessian + tau I) and the rows of the working set; gradient into rhs.
-  void assemble(const std::vector<Vec3>& P, const ExactState& es, double tau, std::vector<double>& rhs) {
+  // Condensed primal-dual system: H + sum w a a^T (+ z * curvature), lengths as rows.
+  void assemble(const std::vector<Vec3>& P, const ExactState& es, double tau) {
     const int n = pb_.n, f = pb_.f;
     kkt_->clear_values();
-    rhs.assign(size_, 0.0);
+    rhs_.assign(size_, 0.0);
     shift_.assign(size_, 0.0);
     grad_.assign(n, Vec3::Zero());
-    auto addH = [&](int ba, int bb, const Mat3& M) {
-      if (ba < 0 || bb < 0) return;
-      for (int x = 0; x < 3; ++x)
-        for (int y = 0; y < 3; ++y) {
-          const int r = kBlock * ba + x, c = kBlock * bb + y;
-          if (ba == bb && x > y) continue;  // upper triangle of a diagonal block
-          if (ba > bb) {
-            // stored as (c, r) in the upper triangle: add M^T
-            if (c <= r) kkt_->at(c, r) += M(x, y);
-          } else {
-            kkt_->at(r, c) += M(x, y);
-          }
-        }
-    };
-    // Bending + home springs: joints i = f..N-1, d_i linear in p_{i-1}, p_i, p_{i+1}.
     for (int i = std::max(f, 1); i < pb_.N; ++i) {
       const Mat3& R = es.rest_rot[i];
       const Vec3 d = chord(pb_, P, R, i);
@@ -623,180 +771,203 @@ class Solver {
       const Vec3 gd = 2 * g1 * d;
       const std::array<Mat3, 3> C = {R / pb_.l, -(Mat3::Identity() + R) / pb_.l, Mat3::Identity() / pb_.l};
       const std::array<int, 3> blk = {block_of(i - 1), block_of(i), block_of(i + 1)};
-      // Multiplier-weighted curvature of the bend limit (convex: only nu >= 0 counts).
-      const int tb = block_of(i + 1);
-      double nu_t = 0;
-      if (tb >= 0 && active_[kT][tb]) nu_t = std::max(0.0, nu_[kT][tb]);
       for (int a = 0; a < 3; ++a) {
         if (blk[a] < 0) continue;
         grad_[blk[a]] += C[a].transpose() * gd;
-        for (int c = a; c < 3; ++c) {
-          if (blk[c] < 0) continue;
-          Mat3 Hac = C[a].transpose() * M * C[c];
-          if (nu_t > 0) Hac += nu_t * 2 * pb_.s_theta * C[a].transpose() * C[c];
-          if (a == c) addH(blk[a], blk[a], Hac);
-          else addH(blk[a], blk[c], Hac);
-        }
+        for (int c = a; c < 3; ++c)
+          if (blk[c] >= 0) addH(blk[a], blk[c], C[a].transpose() * M * C[c]);
+      }
+      // Curvature of the bend constraint (convex), weighted by its multiplier.
+      const int tb = block_of(i + 1);
+      const Con& ct = cons_[kT][tb];
+      if (ct.present && !ct.penalty && ct.z > 0) {
+        const double w = ct.z * 2 * pb_.s_theta;
+        for (int a = 0; a < 3; ++a)
+          for (int c = a; c < 3; ++c)
+            if (blk[a] >= 0 && blk[c] >= 0) addH(blk[a], blk[c], w * C[a].transpose() * C[c]);
       }
     }
-    // Length constraint curvature, tension only (nu >= 0 keeps H positive definite).
+    // Length constraints: curvature under tension only (keeps H positive definite).
     for (int b = 0; b < n; ++b) {
-      const double nu = std::max(0.0, nu_[kL][b]);
-      const double w = nu / pb_.l;
-      Mat3 I = Mat3::Identity() * (w + tau);
-      addH(b, b, I);
-      if (w > 0) {
-        if (b >= 1) {
-          addH(b - 1, b - 1, Mat3::Identity() * w);
-          addH(b - 1, b, -Mat3::Identity() * w);
-        }
+      const double w = std::max(0.0, nu_[b]) / pb_.l;
+      addH(b, b, Mat3::Identity() * (w + tau));
+      if (w > 0 && b >= 1) {
+        addH(b - 1, b - 1, Mat3::Identity() * w);
+        addH(b - 1, b, -Mat3::Identity() * w);
       }
+      const int j = f + 1 + b;
+      const Vec3 e = P[j] - P[j - 1];
+      const Vec3 t = e / pb_.l;
+      const int col = kBlock * b + 3;
+      for (int x = 0; x < 3; ++x) {
+        kkt_->at(kBlock * b + x, col) += t(x);
+        if (b >= 1) kkt_->at(kBlock * (b - 1) + x, col) -= t(x);
+      }
+      kkt_->at(col, col) = -eps_;
+      shift_[col] = eps_;
+      rhs_[col] = -(e.squaredNorm() - pb_.l * pb_.l) / (2 * pb_.l);
     }
-    for (int b = 0; b < n; ++b) {
-      if (active_[kW][b] && nu_[kW][b] > 0) addH(b, b, nu_[kW][b] * wall_hess_[kW][b]);
-      if (rows_.rows[kS][b].present && active_[kS][b] && nu_[kS][b] > 0) {
-        const double sp = seg_s_[b], w = nu_[kS][b];
-        const Mat3& Hs = wall_hess_[kS][b];
-        addH(b, b, w * sp * sp * Hs);
-        if (b >= 1) {
-          addH(b - 1, b - 1, w * (1 - sp) * (1 - sp) * Hs);
-          addH(b - 1, b, w * sp * (1 - sp) * Hs);
+    // Inequalities, condensed: barrier weight z / s and force mu / s, or the penalty's.
+    for (int k = 0; k < kKinds; ++k)
+      for (int b = 0; b < n; ++b) {
+        const Con& c = cons_[k][b];
+        if (!c.present) continue;
+        double w, g;
+        if (c.penalty) {
+          const double e = c.v - target(c);
+          if (e <= 0) continue;
+          w = rho_;
+          g = rho_ * e;
+        } else {
+          const double s = c.slack();
+          w = c.z / s;
+          g = mu_ / s;
         }
-      }
-    }
-    for (int b = 0; b < n; ++b)
-      for (int x = 0; x < 3; ++x) rhs[kBlock * b + x] = -grad_[b](x);
-    // Constraint columns.
-    for (int b = 0; b < n; ++b)
-      for (int s = 0; s < kSlots; ++s) {
-        const int col = kBlock * b + 3 + s;
-        const Row& R = rows_.rows[s][b];
-        const bool on = s == kL || (R.present && active_[s][b]);
-        if (!on) {
-          kkt_->at(col, col) = -1.0;
-          continue;
-        }
-        kkt_->at(col, col) = -eps_;
-        shift_[col] = eps_;
-        for (int k = 0; k < 3; ++k) {
-          const int blk = b - 2 + k;
-          if (blk < 0) continue;
-          for (int x = 0; x < 3; ++x) kkt_->at(kBlock * blk + x, col) = R.a[k](x);
-        }
-        rhs[col] = -(R.c + (s == kL ? 0.0 : margin_));
-      }
-  }
-
-  // Primal-dual active set on the QP; leaves the step in step_ and multipliers in nu_.
-  bool solve_qp(const std::vector<Vec3>& P, const ExactState& es, double tau) {
-    const int n = pb_.n;
-    step_.assign(n, Vec3::Zero());
-    std::vector<double> rhs, sol;
-    for (auto& d : dropped_) std::fill(d.begin(), d.end(), 0);
-    for (int pass = 0; pass < std::max(1, o_.max_active_set_iterations); ++pass) {
-      assemble(P, es, tau, rhs);
-      ++factorizations_;
-      if (!kkt_->factorize()) return false;
-      kkt_->solve(rhs, sol, shift_, 1);
-      for (int b = 0; b < n; ++b) step_[b] = Vec3(sol[kBlock * b], sol[kBlock * b + 1], sol[kBlock * b + 2]);
-      for (double v : sol)
-        if (!std::isfinite(v)) return false;
-      bool changed = false;
-      for (int s = 0; s < kSlots; ++s)
-        for (int b = 0; b < n; ++b) {
-          const double nu = sol[kBlock * b + 3 + s];
-          const Row& R = rows_.rows[s][b];
-          if (s == kL) {
-            nu_[s][b] = nu;
-            continue;
-          }
-          if (!R.present) continue;
-          if (active_[s][b]) {
-            nu_[s][b] = nu;
-            // Anti-cycling: a constraint leaves the working set at most once per iteration.
-            if (nu < 0 && !dropped_[s][b]) active_[s][b] = 0, dropped_[s][b] = 1, changed = true;
-          } else {
-            double lin = R.c;
-            for (int k = 0; k < 3; ++k)
-              if (b - 2 + k >= 0) lin += R.a[k].dot(step_[b - 2 + k]);
-            nu_[s][b] = 0;
-            // The wall's curvature: a point sliding along a convex wall leaves the lumen at
-            // second order although its linearisation stays inside. Predicting that here puts
-            // the contact in the working set now (the correction then holds it on the wall)
-            // instead of finding it one rejected line-search trial at a time.
-            if (s != kT && lin <= 1e-12 && !dropped_[s][b]) lin += second_order_excess(P, s, b);
-            if (lin > 1e-12 && !dropped_[s][b]) active_[s][b] = 1, changed = true;
+        for (int q = 0; q < 3; ++q) {
+          const int bq = b - 2 + q;
+          if (bq < 0) continue;
+          grad_[bq] += g * c.a[q];
+          for (int q2 = q; q2 < 3; ++q2) {
+            const int bq2 = b - 2 + q2;
+            if (bq2 >= 0) addH(bq, bq2, w * c.a[q] * c.a[q2].transpose());
           }
         }
-      slope_ = 0;
-      last_passes_ = pass + 1;
-      for (int b = 0; b < n; ++b) slope_ += grad_[b].dot(step_[b]);
-      if (!changed) break;
-    }
-    return true;
+        if (c.has_hess && !c.penalty) {
+          if (k == kW) addH(b, b, c.z * c.hess);
+          else if (k == kS) {
+            const double sp = c.s_param;
+            addH(b, b, c.z * sp * sp * c.hess);
+            if (b >= 1) {
+              addH(b - 1, b - 1, c.z * (1 - sp) * (1 - sp) * c.hess);
+              addH(b - 1, b, c.z * sp * (1 - sp) * c.hess);
+            }
+          }
+        }
+      }
+    for (int b = 0; b < n; ++b)
+      for (int x = 0; x < 3; ++x) rhs_[kBlock * b + x] = -grad_[b](x);
   }
 
-  double segment_interior_max(const Vec3& p0, const Vec3& p1) const { return segment_interior_max_of(wall_, p0, p1); }
-
-  // 1/2 dq^T H dq of the wall at the point of row (s, b) for the current step (0 when clearly far).
-  double second_order_excess(const std::vector<Vec3>& P, int s, int b) {
-    const int j = pb_.f + 1 + b;
-    Vec3 dq, q;
-    if (s == kW) {
-      dq = step_[b];
-      q = P[j];
-    } else {
-      const double sp = seg_s_[b];
-      dq = sp * step_[b] + (b >= 1 ? Vec3((1 - sp) * step_[b - 1]) : Vec3::Zero());
-      q = (1 - sp) * P[j - 1] + sp * P[j];
-    }
-    const double dq2 = dq.squaredNorm();
-    const Row& R = rows_.rows[s][b];
-    // Curvature of a lumen is below 1 / (lumen radius - r); 4 / mm bounds any vessel of interest.
-    if (R.c + std::sqrt(dq2) * 1.0 + 2.0 * dq2 < -margin_) return 0.0;
-    if (!hess_cached_[s][b]) {
-      hess_[s][b] = psd(wall_.hessian(q));
-      hess_cached_[s][b] = 1;
-    }
-    return 0.5 * dq.dot(hess_[s][b] * dq) + margin_;
-  }
-
-  // Adds to the working set the wall / bend constraints violated at a rejected trial point
-  // (linearised at the current point P). True when something was added.
-  bool add_blocking(const std::vector<Vec3>& P, const WallState& wt, const ExactState& et) {
+  // x + alpha dx, then second-order corrections with the same factorisation (the constraints of
+  // large barrier weight and the lengths, at the trial point), then exact lengths.
+  void make_trial(const std::vector<Vec3>& P, double alpha, std::vector<Vec3>& out) {
     const int n = pb_.n, f = pb_.f;
-    const double tol = o_.wall_tolerance_mm;
-    bool added = false;
-    if (debug_)
-      for (int b = 0; b < n; ++b)
-        if (wt.seg_max[b] + pb_.r > tol)
-          std::fprintf(stderr, "    seg %d max %.3g joint %.3g/%.3g interior %d (%.3g, s %.2f) actW %d actS %d\n", b,
-                       wt.seg_max[b] + pb_.r, wt.joint_d[b] + pb_.r, wt.joint_d[b + 1] + pb_.r, wt.seg_interior[b],
-                       wt.seg_d[b] + pb_.r, wt.seg_s[b], active_[kW][b], active_[kS][b]);
+    std::vector<Vec3> Q = P;
+    for (int b = 0; b < n; ++b) Q[f + 1 + b] += alpha * step_[b];
+    if (o_.second_order_correction) {
+      for (int round = 0; round < 2; ++round) {
+        std::vector<double> rhs(size_, 0.0);
+        bool any = false;
+        for (int b = 0; b < n; ++b) {
+          const int j = f + 1 + b;
+          const double c = ((Q[j] - Q[j - 1]).squaredNorm() - pb_.l * pb_.l) / (2 * pb_.l);
+          rhs[kBlock * b + 3] = -c;
+          any = any || c != 0;
+        }
+        if (round == 0) {
+          const double w_min = 1e-2 * h_scale_;
+          for (int k = 0; k < kKinds; ++k)
+            for (int b = 0; b < n; ++b) {
+              const Con& c = cons_[k][b];
+              if (!c.present) continue;
+              const double w = c.penalty ? rho_ : c.z / c.slack();
+              if (w < w_min) continue;
+              const int j = f + 1 + b;
+              double v;
+              if (k == kW) v = wall_.evaluate(Q[j], nullptr) + pb_.r;
+              else if (k == kS) v = wall_.evaluate((1 - c.s_param) * Q[j - 1] + c.s_param * Q[j], nullptr) + pb_.r;
+              else v = pb_.s_theta * (chord(pb_, Q, rot_T_[b], j - 1).squaredNorm() - pb_.u_max);
+              const double delta = v - (c.v + alpha * lin_change(c, b));  // the linear model's miss
+              if (delta == 0) continue;
+              for (int q = 0; q < 3; ++q)
+                if (b - 2 + q >= 0)
+                  for (int x = 0; x < 3; ++x) rhs[kBlock * (b - 2 + q) + x] -= w * delta * c.a[q](x);
+              any = true;
+            }
+        }
+        if (!any) break;
+        kkt_->solve(rhs, corr_, shift_, 0);
+        for (int b = 0; b < n; ++b) Q[f + 1 + b] += Vec3(corr_[kBlock * b], corr_[kBlock * b + 1], corr_[kBlock * b + 2]);
+      }
+    }
+    reproject(Q, out);
+  }
+
+  // Moves the trial `T` (exactly evaluated in es_t, ws_t) so that every wall, segment and bend
+  // constraint it violates, or comes nearer to than the linear model predicted, gets that
+  // predicted slack back: one Newton step on those constraints, linearised at T, weighted far
+  // above the rest of the (current) model, with the lengths; then exact lengths. False when
+  // nothing needed it or the factorisation failed.
+  bool project(const std::vector<Vec3>& P, const WallState& ws, double alpha, double ftb, std::vector<Vec3>& T,
+               ExactState& es_t, WallState& ws_t) {
+    const int n = pb_.n, f = pb_.f;
+    kkt_projection_->copy_values_from(*kkt_);
+    std::vector<double> rhs(size_, 0.0);
+    bool any = false;
+    auto add = [&](int b, const std::array<Vec3, 3>& a, double excess, double w_model) {
+      const double W = 1e4 * h_scale_ + 100 * w_model;
+      for (int q = 0; q < 3; ++q) {
+        const int bq = b - 2 + q;
+        if (bq < 0) continue;
+        for (int x = 0; x < 3; ++x) rhs[kBlock * bq + x] -= W * excess * a[q](x);
+        for (int q2 = q; q2 < 3; ++q2) {
+          const int bq2 = b - 2 + q2;
+          if (bq2 < 0) continue;
+          const Mat3 M = W * a[q] * a[q2].transpose();
+          for (int x = 0; x < 3; ++x)
+            for (int y = 0; y < 3; ++y) {
+              if (bq == bq2 && x > y) continue;
+              kkt_projection_->at(kBlock * bq + x, kBlock * bq2 + y) += M(x, y);
+            }
+        }
+      }
+      any = true;
+    };
+    auto goal = [&](const Con& c, int b) {
+      const double s = c.slack();
+      return std::max(s - alpha * lin_change(c, b), (1 - ftb) * s);
+    };
     for (int b = 0; b < n; ++b) {
       const int j = f + 1 + b;
-      if (!active_[kW][b] && wt.joint_d[b + 1] + pb_.r > tol) active_[kW][b] = 1, added = true;
-      if (!active_[kS][b] && wt.seg_interior[b] && wt.seg_d[b] + pb_.r > tol) {
-        Row& R = rows_.rows[kS][b];
-        const double sp = wt.seg_s[b];
-        Vec3 g;
-        const double d = wall_.evaluate((1 - sp) * P[j - 1] + sp * P[j], &g);
-        R.a = {Vec3::Zero(), b >= 1 ? Vec3((1 - sp) * g) : Vec3::Zero(), sp * g};
-        R.c = d + pb_.r;
-        R.present = true;
-        seg_s_[b] = sp;
-        active_[kS][b] = 1;
-        added = true;
+      const Con& cw = cons_[kW][b];
+      if (!cw.penalty) {
+        const double v = ws_t.joint_d[b + 1] + pb_.r, target = cw.bound - goal(cw, b);
+        if (v > target) add(b, {Vec3::Zero(), Vec3::Zero(), ws_t.joint_g[b + 1]}, v - target, cw.z / cw.slack());
       }
-      if (rows_.rows[kT][b].present && !active_[kT][b] && et.excess[j - 1] > o_.angle_tolerance_rad)
-        active_[kT][b] = 1, added = true;
+      if (seg_ok_[b] && ws_t.seg_interior[b]) {
+        const Con& cs = cons_[kS][b];
+        const double v = ws_t.seg_d[b] + pb_.r;
+        const double s_now = seg_bound_[b] - (ws.seg_max[b] + pb_.r);
+        const double target = seg_bound_[b] - (cs.present && !cs.penalty ? goal(cs, b) : 0.5 * s_now);
+        if (v > target) {
+          const double sp = ws_t.seg_s[b];
+          add(b, {Vec3::Zero(), b >= 1 ? Vec3((1 - sp) * ws_t.seg_g[b]) : Vec3::Zero(), sp * ws_t.seg_g[b]}, v - target,
+              cs.present && !cs.penalty ? cs.z / cs.slack() : 0.0);
+        }
+      }
+      const Con& ct = cons_[kT][b];
+      if (ct.present && !ct.penalty) {
+        const double v = value(kT, b, es_t, ws_t), target = ct.bound - goal(ct, b);
+        if (v > target) {
+          const Mat3& Ri = rot_T_[b];
+          const Vec3 d = chord(pb_, T, Ri, j - 1);
+          const Vec3 w = 2 * pb_.s_theta * d / pb_.l;
+          add(b, {b >= 2 ? Vec3(Ri.transpose() * w) : Vec3::Zero(), b >= 1 ? Vec3(-(w + Ri.transpose() * w)) : Vec3::Zero(), w},
+              v - target, ct.z / ct.slack());
+        }
+      }
     }
-    return added;
-  }
-
-  void make_trial(const std::vector<Vec3>& P, double alpha, std::vector<Vec3>& Q) const {
-    Q = P;
-    for (int b = 0; b < pb_.n; ++b) Q[pb_.f + 1 + b] += alpha * step_[b];
+    if (!any) return false;
+    ++factorizations_;
+    if (!kkt_projection_->factorize()) return false;
+    kkt_projection_->solve(rhs, corr_, shift_, 0);
+    std::vector<Vec3> Q = T;
+    for (int b = 0; b < n; ++b) Q[f + 1 + b] += Vec3(corr_[kBlock * b], corr_[kBlock * b + 1], corr_[kBlock * b + 2]);
+    reproject(Q, T);
+    exact_energy(pb_, T, true, es_t);
+    eval_walls(pb_, wall_, T, ws_t);
+    (void)P;
+    return true;
   }
 
   // Exact lengths: each segment keeps its new direction and gets length l, from the fixed end on.
@@ -809,101 +980,25 @@ class Solver {
     }
   }
 
-  // Second-order correction: re-solve with the constraint residuals at the (unprojected) trial
-  // point, same matrix, and move the trial by the minimum-norm correction.
-  // Two correction rounds: the second removes what the first left of the curvature error.
-  bool correct(const std::vector<Vec3>& Q, std::vector<Vec3>& out) {
-    if (!correct_once(Q, out)) return false;
-    std::vector<Vec3> again;
-    if (correct_once(out, again)) out.swap(again);
-    return true;
-  }
-
-  bool correct_once(const std::vector<Vec3>& Q, std::vector<Vec3>& out) {
-    const int n = pb_.n, f = pb_.f;
-    std::vector<double> rhs(size_, 0.0), sol;
-    bool any = false;
-    for (int b = 0; b < n; ++b) {
-      const int j = f + 1 + b;
-      for (int s = 0; s < kSlots; ++s) {
-        const Row& R = rows_.rows[s][b];
-        const bool on = s == kL || (R.present && active_[s][b]);
-        if (!on) continue;
-        double c = 0;
-        switch (s) {
-          case kL: c = ((Q[j] - Q[j - 1]).squaredNorm() - pb_.l * pb_.l) / (2 * pb_.l); break;
-          case kW: c = wall_.evaluate(Q[j], nullptr) + pb_.r; break;
-          case kS: {
-            // The segment's largest wall value moves along it: correct the envelope (its
-            // gradient is the fixed-s row's, by the envelope theorem), not the fixed point.
-            const double sp = seg_s_[b];
-            c = std::max(wall_.evaluate((1 - sp) * Q[j - 1] + sp * Q[j], nullptr),
-                         segment_interior_max(Q[j - 1], Q[j])) + pb_.r;
-            break;
-          }
-          case kT: {
-            // chord at the trial point with the frozen rotation
-            c = pb_.s_theta * (chord(pb_, Q, rot_T_[b], j - 1).squaredNorm() - pb_.u_max);
-            break;
-          }
-        }
-        if (s != kL && c <= -margin_) continue;  // satisfied: no pull back toward the bound
-        if (s != kL) c += margin_;
-        rhs[kBlock * b + 3 + s] = -c;
-        any = any || c != 0;
-      }
-    }
-    if (!any) return false;
-    kkt_->solve(rhs, sol, shift_, 1);
-    std::vector<Vec3> Q2 = Q;
-    for (int b = 0; b < n; ++b) Q2[f + 1 + b] += Vec3(sol[kBlock * b], sol[kBlock * b + 1], sol[kBlock * b + 2]);
-    reproject(Q2, out);
-    return true;
-  }
-
-  bool try_accept(const std::vector<Vec3>& T, double energy, double viol, double alpha, ExactState& es_t,
-                  WallState& ws_t) {
-    exact_energy(pb_, T, false, es_t);
-    eval_walls(pb_, wall_, T, false, ws_t);
-    const double v_t = violation(pb_, ws_t, es_t, o_);
-    const double e_t = es_t.total();
-    if (!std::isfinite(e_t)) return false;
-    if (viol > 0) return v_t < viol;  // restoration phase: fewer violations, whatever the energy
-    if (debug_ && (v_t > 0 || e_t > energy)) std::fprintf(stderr, "   reject a=%.3g v_t=%.3g dE=%.3g slope=%.3g\n", alpha, v_t, e_t - energy, slope_);
-    if (v_t > 0) return false;
-    if (e_t > energy) return false;
-    const double armijo = slope_ < 0 ? energy + 1e-4 * alpha * slope_ : energy;
-    return e_t <= armijo || e_t < energy;
-  }
-
   const Problem& pb_;
   const WallDistance& wall_;
   const RelaxOptions& o_;
   int max_iter_;
   double step_tol_;
   int size_ = 0;
-  std::unique_ptr<detail::KktSystem> kkt_;
-  Rows rows_;
-  std::vector<std::vector<double>> nu_;
-  std::vector<std::vector<char>> active_, dropped_;
-  std::vector<Vec3> step_, grad_, chords_;
-  std::vector<double> shift_;
-  std::vector<double> seg_s_;  // segment parameter of each interior wall row
-  std::vector<Mat3> rot_T_;    // frozen rest rotation of each bend row
-  std::vector<std::vector<Mat3>> wall_hess_;
-  std::vector<std::vector<Mat3>> hess_;  // psd wall Hessians evaluated this iteration
-  std::vector<std::vector<char>> hess_cached_;
-  double slope_ = 0;
-  double energy_ = 0, viol_ = 0;  // of the current iterate
-  std::vector<Vec3> projected_;
-  ExactState es_p_;
-  WallState ws_p_;
-  double h_scale_ = 1, eps_ = 1e-10;
-  double margin_ = 0;  // active constraints aim this far inside their bound (slack for curvature)
+  std::unique_ptr<detail::KktSystem> kkt_, kkt_projection_;
+  std::array<std::vector<Con>, kKinds> cons_;
+  std::array<double, kKinds> nominal_{}, tolerance_{};
+  std::vector<double> seg_bound_;
+  std::vector<char> seg_ok_;
+  std::vector<double> nu_;
+  std::vector<Vec3> step_, grad_;
+  std::vector<double> rhs_, sol_, shift_, corr_;
+  std::vector<Mat3> rot_T_;
+  double mu_ = 0, rho_ = 0;
+  double h_scale_ = 1, e_scale_ = 1, eps_ = 1e-10;
   int factorizations_ = 0;
-  int last_passes_ = 0;
-  double last_alpha_ = 0;
-  bool last_scaled_ = false;
+  bool start_feasible_ = false;
   bool debug_ = std::getenv("GWSIM_RELAX_DEBUG") != nullptr;
 };
 
@@ -966,7 +1061,7 @@ void validate_input(const navigation::Guidewire& wire, const RelaxOptions& o) {
 double wall_violation_of(const Problem& pb, const WallDistance& wall, const std::vector<Vec3>& P) {
   if (pb.n <= 0) return 0.0;
   WallState ws;
-  eval_walls(pb, wall, P, false, ws);
+  eval_walls(pb, wall, P, ws);
   double v = 0;
   for (double m : ws.seg_max) v = std::max(v, m + pb.r);
   return v;
@@ -1034,8 +1129,14 @@ RelaxResult relax(const navigation::Guidewire& input, const WallDistance& wall, 
     // Angles from the relaxed positions; the sheath part keeps its input angles exactly.
     std::vector<Eigen::Vector2d> angles = navigation::angles_from_positions(res.wire, P);
     for (int i = 0; i < pb.f; ++i) angles[i] = input.joint_angles_rad[i];
+    const navigation::Guidewire start = res.wire;
     res.wire.joint_angles_rad = std::move(angles);
     navigation::update_positions(res.wire);
+    // No feasible improvement on a feasible start: the input itself (the round trip through
+    // angles would cost it a rounding error).
+    if (solver.start_feasible() &&
+        navigation::bending_energy(res.wire) + home_spring_energy(res.wire) >= res.energy_before_nmm)
+      res.wire = start;
   }
   res.bending_energy_after_nmm = navigation::bending_energy(res.wire);
   res.energy_after_nmm = res.bending_energy_after_nmm + home_spring_energy(res.wire);

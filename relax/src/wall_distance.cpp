@@ -8,6 +8,7 @@
 #include <Eigen/Geometry>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdint>
 #include <limits>
@@ -172,8 +173,35 @@ struct CenterlineWallDistance::Impl {
       cells.emplace(entries[k].first, std::make_pair(static_cast<int>(k), static_cast<int>(m)));
       k = m;
     }
+    // A dense table of the cells when the grid is small enough (a hash lookup per cell would
+    // dominate a query otherwise).
+    Eigen::Vector3d hi = lo;
+    for (const auto& n : c.nodes) hi = hi.cwiseMax(n.position_mm);
+    for (int a = 0; a < 3; ++a) dims[a] = cell(hi(a), a) + 3;
+    const double total = static_cast<double>(dims[0]) * dims[1] * dims[2];
+    if (total <= 8.0e6) {
+      dense.assign(static_cast<std::size_t>(total), std::make_pair(0, 0));
+      for (const auto& [k, range] : cells) {
+        const long x = static_cast<long>(k >> 42), y = static_cast<long>((k >> 21) & 0x1FFFFF),
+                   z = static_cast<long>(k & 0x1FFFFF);
+        if (x < dims[0] && y < dims[1] && z < dims[2]) dense[dense_index(x, y, z)] = range;
+      }
+    }
   }
   bool grid_ok = true;
+  std::array<long, 3> dims{0, 0, 0};
+  std::vector<std::pair<int, int>> dense;  // (x, y, z) -> range in cell_segments, when small enough
+  std::size_t dense_index(long x, long y, long z) const {
+    return (static_cast<std::size_t>(z) * dims[1] + static_cast<std::size_t>(y)) * dims[0] + static_cast<std::size_t>(x);
+  }
+  std::pair<int, int> cell_range(long x, long y, long z) const {
+    if (!dense.empty()) {
+      if (x >= dims[0] || y >= dims[1] || z >= dims[2]) return {0, 0};
+      return dense[dense_index(x, y, z)];
+    }
+    const auto it = cells.find(key(x, y, z));
+    return it == cells.end() ? std::make_pair(0, 0) : it->second;
+  }
 
   struct Near {
     double dist = std::numeric_limits<double>::infinity();
@@ -191,18 +219,29 @@ struct CenterlineWallDistance::Impl {
     double best2 = std::numeric_limits<double>::infinity();
     int best = -1;
     double best_t = 0;
-    for (long x = cx - 1; x <= cx + 1; ++x)
-      for (long y = cy - 1; y <= cy + 1; ++y)
-        for (long z = cz - 1; z <= cz + 1; ++z) {
-          const auto it = cells.find(key(x, y, z));
-          if (it == cells.end()) continue;
-          for (int k = it->second.first; k < it->second.second; ++k) {
-            const int i = cell_segments[k];
-            const Segment& g = segments[i];
-            const double t = std::clamp((p - g.a).dot(g.e) * g.inv_len2, 0.0, 1.0);
-            const double d2 = (p - g.a - t * g.e).squaredNorm();
-            if (d2 < best2 || (d2 == best2 && i < best)) best2 = d2, best = i, best_t = t;
-          }
+    auto scan = [&](long x, long y, long z) {
+      const auto range = cell_range(x, y, z);
+      for (int k = range.first; k < range.second; ++k) {
+        const int i = cell_segments[k];
+        const Segment& g = segments[i];
+        const double t = std::clamp((p - g.a).dot(g.e) * g.inv_len2, 0.0, 1.0);
+        const double d2 = (p - g.a - t * g.e).squaredNorm();
+        if (d2 < best2 || (d2 == best2 && i < best)) best2 = d2, best = i, best_t = t;
+      }
+    };
+    // The query's own cell first; a neighbour whose box lies farther than the best so far cannot
+    // hold a nearer segment (ties are broken by segment index, so the order does not matter).
+    scan(cx, cy, cz);
+    const Eigen::Vector3d local = (p - origin) * inv_h;
+    const double fx = local.x() - cx, fy = local.y() - cy, fz = local.z() - cz;  // in [0, 1)
+    auto gap = [](long d, double frac) { return d < 0 ? frac : d > 0 ? 1.0 - frac : 0.0; };
+    for (long dx = -1; dx <= 1; ++dx)
+      for (long dy = -1; dy <= 1; ++dy)
+        for (long dz = -1; dz <= 1; ++dz) {
+          if (dx == 0 && dy == 0 && dz == 0) continue;
+          const double gx = gap(dx, fx), gy = gap(dy, fy), gz = gap(dz, fz);
+          if ((gx * gx + gy * gy + gz * gz) * h * h > best2) continue;
+          scan(cx + dx, cy + dy, cz + dz);
         }
     if (best < 0 || best2 > h * h) return false;
     const Segment& g = segments[best];

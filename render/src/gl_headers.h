@@ -3,7 +3,4 @@
 // from libOpenGL (glvnd exports the whole core API), so no loader is needed.
 #include <EGL/egl.h>
 #include <EGL/eglext.h>
-#ifndef GL_GLEXT_PROTOTYPES
-#define GL_GLEXT_PROTOTYPES 1
-#endif
-#include <GL/glcorearb.h>
+#include "gl_core.h"

@@ -64,10 +64,9 @@ TEST(RelaxIpopt, HelixTube) {
   compare(wire, wall, "helix-40");
 }
 
-// Disabled: at 300 segments the solver converges to IPOPT's energy but leaves the lumen by
-// 2.6e-5 mm at one sampled point (limit 1e-5) and takes ~8 s; it stays here as the target of the
-// relaxation-scaling work (issue 4). Run with --gtest_also_run_disabled_tests.
-TEST(RelaxIpopt, DISABLED_LongHelix300Converges) {
+// The bench fixture at 300 segments: dozens of joints slide along the wall of a 3-D curved tube
+// whose wall (a tube around a polyline) has a crease at every centerline node on the inner side.
+TEST(RelaxIpopt, LongHelix300Converges) {
   // The bench fixture (bench_relax.cpp): helix radius 20 mm, pitch 30 mm, lumen 2.5 mm; the start
   // follows the axis pushed 1 mm outward, so dozens of joints end up on the wall.
   const double a = 20, c = 30 / (2 * M_PI);
@@ -90,5 +89,7 @@ TEST(RelaxIpopt, DISABLED_LongHelix300Converges) {
   const relax::RelaxResult g = relax::relax(wire, wall);
   EXPECT_EQ(g.status, relax::RelaxStatus::Converged);
   EXPECT_LE(g.max_length_error, 1e-9);
+  EXPECT_LE(relax::max_wall_violation_mm(g.wire, wall, 200), 1e-5) << "crease peaks between samples";
+  EXPECT_LE(g.energy_after_nmm, g.energy_before_nmm);
   compare(wire, wall, "helix-300");
 }

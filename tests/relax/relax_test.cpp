@@ -117,6 +117,23 @@ TEST(Relax, InvariantsInTorusAndDeterministic) {
   EXPECT_EQ(a.energy_after_nmm, b.energy_after_nmm);
 }
 
+TEST(Relax, RelaxingARelaxedWireDoesNotRaiseItsEnergy) {
+  // The barrier keeps contacts mu / z off the wall; a start that is already optimal must come
+  // back no worse (the lowest-energy feasible iterate is returned).
+  const double R = 30, rho = 3;
+  const auto wire = relax::fixtures::wire_along(torus_props(50), relax::fixtures::torus_path(R, [](double s) {
+    return 1.5 * std::sin(s / 4.0) * std::min(1.0, s / 6);
+  }));
+  const auto wall = relax::fixtures::torus_wall(R, rho);
+  const auto first = relax::relax(wire, wall);
+  ASSERT_EQ(first.status, relax::RelaxStatus::Converged);
+  const auto again = relax::relax(first.wire, wall);
+  EXPECT_NE(again.status, relax::RelaxStatus::LineSearchFailed);
+  EXPECT_LE(again.energy_after_nmm, again.energy_before_nmm);
+  EXPECT_NEAR(again.energy_after_nmm, first.energy_after_nmm, 1e-6 * first.energy_after_nmm);
+  EXPECT_LE(relax::max_wall_violation_mm(again.wire, wall, 40), 1e-5);
+}
+
 TEST(Relax, ThetaMaxIsRespectedWhenItBinds) {
   // Inserted 0.3 rad off the axis of a straight tube, turning back at theta_max = 0.075 rad per
   // joint over 4 joints and just reaching the wall: any smoother turn would leave the lumen, so

@@ -112,6 +112,8 @@ struct StepStats {
   int ap_joints_moved = 0;
   int tip_recoveries = 0;        ///< tip joints moved toward rest
   bool limit_reached = false;    ///< push beyond the wire length / pull out of the vessel: stopped there
+  double detection_ms = 0.0;     ///< wall-clock time in collision detection (for live read-outs, not results)
+  double cancellation_ms = 0.0;  ///< wall-clock time in collision cancellation, AP included
   BlockedVerdict verdict;        ///< blocked: the wire stays at the last valid sub-step
   bool blocked() const { return verdict.blocked; }
 };

@@ -22,33 +22,59 @@
 // consecutive positions and G is convex increasing, so E is a convex function of the positions:
 // all non-convexity sits in the length and wall constraints.
 //
-// Method: sequential quadratic programming in joint-position space (3 unknowns per free joint).
-// Each iteration builds the KKT system
-//     [ H   A^T ] [ dp ]   [ -grad E ]
-//     [ A  -eps ] [ nu ] = [ -c      ]
-// H = Hessian of E (exact, positive definite) + the curvature of the length and angle
-// constraints weighted by their (non-negative) multipliers + a Levenberg term; A stacks the
-// linearised length rows, the wall rows of the working set (joint points and the interior point
-// of a segment nearest the wall, linearised from the WallDistance gradient) and the angle rows
-// (chord form |d_i|^2 <= 2 - 2 cos theta_max). Unknowns are interleaved per joint, so the matrix
-// is banded along the chain; it is factorised as LDL^T by CHOLMOD (simplicial, natural order,
-// quasi-definite, symbolic analysis done once per call and reused for every iteration) with
-// iterative refinement. The working set is found by a primal-dual active-set loop (drop
-// constraints with negative multipliers, add the ones the linearised step violates). A line
-// search with a second-order correction accepts a step only when, after re-projecting each
-// segment to exact length l along its new direction (lengths are exact by construction, to
-// rounding), no free segment comes nearer than r - wall_tolerance_mm to the wall, no free
-// joint bends past theta_max (+ angle_tolerance_rad) and the energy E does not increase.
-// The wall's curvature enters H through WallDistance::hessian (weighted by the contact
-// multipliers, clamped to positive semidefinite).
+// Method: primal-dual interior point (log barrier) in joint-position space, 3 unknowns per free
+// joint. The inequalities are, per free joint j (block a):
+//   W  dist(p_j) + r < b_W                       (the joint)
+//   S  dist(q) + r < b_S, q = the point of segment (p_{j-1}, p_j) nearest the wall, when that
+//      lies strictly inside the segment (1-D search: parabola through s = 0, 1/2, 1; near the
+//      wall 16 samples and golden-section refinement of the two best local maxima)
+//   T  s_theta (|d_i|^2 - u_max) < 0, i = j - 1 (chord form of |theta_i - rest_i| <= theta_max)
+// with b_W = b_S = wall_tolerance_mm / 2. Every iterate is strictly feasible; the barrier problem
+//   minimise  phi_mu(p) = E(p) - mu sum log(slack)   subject to the lengths
+// is solved by Newton steps on its primal-dual optimality conditions (slack * z = mu), the
+// multipliers z condensed into the Hessian (weight z / slack per constraint row, force mu / slack).
+// Each iteration factorises one KKT matrix
+//     [ H + sum (z/s) a a^T    A_L^T ] [ dp ]   [ -grad phi_mu ]
+//     [ A_L                    -eps  ] [ nu ] = [ -c_L         ]
+// H = Hessian of E (exact, positive semidefinite) + length curvature under tension (nu >= 0) +
+// z-weighted psd wall curvature (WallDistance::hessian) and bend curvature + a Levenberg term;
+// A_L = the linearised segment lengths. Unknowns are interleaved per joint ([p_j, nu_j]) so the
+// matrix is banded along the chain; CHOLMOD factorises it as LDL^T (simplicial, natural order,
+// quasi-definite, symbolic analysis once per call) with one step of iterative refinement.
+// mu follows IPOPT's monotone rule: start 1e-4 e_s, e_s = (k + k_h l^2), and once the barrier
+// problem is solved to 10 mu (dual residual and slack * z - mu), or its Newton step is below the
+// step tolerance, mu <- max(1e-11 e_s, min(mu / 5, mu^1.5)). The multipliers take the fraction-
+// to-the-boundary step and stay within 1e10 of mu / slack.
+// Line search on phi_mu (Armijo), from the largest step that keeps the linearised slacks >= 1% of
+// theirs and moves no joint more than max_step_mm: the trial gets two second-order corrections
+// with the same factorisation (length residuals, and the residuals of the strongly weighted
+// constraints at the trial point), then every segment is re-projected to length l along its new
+// direction (lengths exact by construction). A trial is admissible only when every free joint,
+// every free segment (its maximum, found as for S, whether S is in the model or not) and every
+// bend is strictly inside its bound; an inadmissible trial (a joint sliding along a curved wall
+// leaves the lumen at second order) is projected back once or twice (one Newton step on the
+// violated constraints linearised at the trial point, weighted far above the model, refactorised)
+// before the step is halved. Converged when mu is at its floor and the Newton step moves no joint
+// more than the step tolerance (or no step is acceptable at rounding level). The result is the
+// lowest-energy feasible iterate, so a start that is already optimal does not come back worse.
+// Inside the lumen the energy of the result never exceeds the start's; contacts end mu / z (about
+// 1e-9 mm) inside their bound.
 //
 // Shaped tips: R_i depends on the twist-free frame carried along the whole chain. The Newton
 // model freezes those frames at the current iterate (the frame's holonomy derivative is dense and
 // left out); E itself, the angle limit and the line search use the exact rest angles. Straight
 // wires are unaffected.
 //
-// A start outside the lumen or past theta_max (more than the tolerances) is first restored: in that
-// phase a step is accepted when it reduces the total violation, and the energy may rise.
+// A start outside the lumen or past theta_max (more than the tolerances) is first restored: each
+// violated constraint is in penalty mode (1/2 rho (v - target)^2, rho = 1e6 e_s / l^2, target a
+// little inside the bound) until it is strictly inside, then joins the barrier; the energy may rise
+// in that phase. A start between the bound and the tolerance gets its bound moved halfway to the
+// tolerance (strictly feasible, no penalty).
+//
+// HomeSpringParameters: this solver uses home_spring_stiffness (k_h), max_iterations and
+// tolerance_mm (the step tolerance). damping and time_step_s belong to an explicit (dynamic)
+// integration of the home springs, which this static solver does not perform: they are read from
+// and written to the wire JSON but have no effect on relax().
 //
 // Everything is sequential and deterministic: the same input gives bit-identical output.
 
@@ -147,22 +173,22 @@ class CenterlineWallDistance final : public WallDistance {
 /// Solver settings. The physical parameters (k_h, iteration cap, step tolerance) come from
 /// WireProperties::home_springs unless overridden here.
 struct RelaxOptions {
-  int max_iterations = -1;             ///< SQP iterations; < 0: home_springs.max_iterations
+  int max_iterations = -1;             ///< interior-point iterations; < 0: home_springs.max_iterations
   double step_tolerance_mm = -1.0;     ///< converged when the full step moves no joint more than this;
                                        ///< < 0: home_springs.tolerance_mm
-  double wall_tolerance_mm = 1e-5;     ///< accepted approach past r to the wall (mm); contacts aim at half
-                                       ///< of it inside r
+  double wall_tolerance_mm = 1e-5;     ///< accepted approach past r to the wall (mm); the barrier keeps
+                                       ///< contacts within half of it
   double angle_tolerance_rad = 1e-9;   ///< accepted bend past theta_max (rad)
   double max_step_mm = -1.0;           ///< cap on one step's largest joint move; < 0: l / 2
-  int max_active_set_iterations = 10;  ///< primal-dual active-set passes per iteration
+  int max_active_set_iterations = 10;  ///< unused since the interior-point solver (kept for compatibility)
   int max_line_search_steps = 12;      ///< step halvings before a Levenberg retry
-  bool second_order_correction = true; ///< re-solve with the trial point's wall residuals
+  bool second_order_correction = true; ///< correct trials with their length / strong-constraint residuals
 };
 
 enum class RelaxStatus {
-  Converged,         ///< the last full step moved no joint more than the step tolerance
+  Converged,         ///< barrier at its floor and the Newton step within the step tolerance
   MaxIterations,     ///< iteration cap reached (the result is still feasible and no worse)
-  LineSearchFailed,  ///< no acceptable step even with Levenberg damping (result = last accepted)
+  LineSearchFailed,  ///< no acceptable step even with Levenberg damping (result = best feasible iterate)
   NothingToRelax,    ///< no free joint (all of the wire is in the sheath) or k = k_h = 0
 };
 /// "converged", "max_iterations", "line_search_failed", "nothing_to_relax".
@@ -171,9 +197,9 @@ std::string to_string(RelaxStatus status);
 struct RelaxResult {
   navigation::Guidewire wire;  ///< relaxed wire (angles and positions consistent, update_positions)
   RelaxStatus status = RelaxStatus::Converged;
-  int iterations = 0;           ///< accepted SQP iterations
+  int iterations = 0;           ///< accepted interior-point iterations
   int factorizations = 0;       ///< CHOLMOD numeric factorisations
-  int active_constraints = 0;   ///< wall + angle constraints in the final working set
+  int active_constraints = 0;   ///< wall + angle constraints within 1e-5 l of their bound at the end
   double energy_before_nmm = 0.0;          ///< bending + home spring, input wire (N*mm)
   double energy_after_nmm = 0.0;           ///< bending + home spring, relaxed wire (N*mm)
   double bending_energy_before_nmm = 0.0;  ///< navigation::bending_energy of the input
