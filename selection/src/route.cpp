@@ -256,4 +256,12 @@ Narrowest narrowest_point(const Route& route, double from_mm, double to_mm) {
   return n;
 }
 
+Narrowest first_narrower(const Route& route, double radius_mm, double from_mm, double to_mm) {
+  for (std::size_t i = 0; i < route.points.size(); ++i) {
+    const double s = route.arclength_mm[i];
+    if (s >= from_mm && s <= to_mm && route.radius_mm[i] <= radius_mm) return {route.radius_mm[i], s, route.point_branch[i]};
+  }
+  return {0.0, 0.0, -1};
+}
+
 }  // namespace gwsim::selection

@@ -74,8 +74,8 @@ TrialResult run_trial(const VesselRef& vessel, const Route& route, const Entry& 
                                route.arclength_mm.begin()))];
 
   // A wire thicker than the lumen on the way cannot be suitable: say so before simulating.
-  const Narrowest narrow = narrowest_point(route, inset, route.goal_arclength_mm);
-  if (narrow.branch >= 0 && props.radius_mm >= narrow.radius_mm) {
+  const Narrowest narrow = first_narrower(route, props.radius_mm, inset, route.goal_arclength_mm);
+  if (narrow.branch >= 0) {
     r.unsuitable_at_once = true;
     r.blocked = true;
     r.verdict.blocked = true;

@@ -115,3 +115,21 @@ TEST(Route, RefusesTargetsThatAreNotThere) {
 }
 
 }  // namespace
+
+namespace {
+TEST(Route, FirstNarrowerIsWhereAWireOfThatSizeStops) {
+  const Centerline& c = phantom_centerline();
+  Target t;
+  t.kind = Target::Kind::BranchName;
+  t.branch_name = "side";
+  const Route r = plan_route(c, entry(), t);
+  // A 2.1 mm radius does not pass the stenosis (2 mm) although the side branch is narrower still.
+  const Narrowest n = first_narrower(r, 2.1, 0.0, r.goal_arclength_mm);
+  EXPECT_EQ(n.branch, branch_named(c, "trunk"));
+  EXPECT_LT(n.arclength_mm, r.fork_arclength_mm[0]);
+  // 1.8 mm passes the stenosis and stops in the side branch.
+  const Narrowest m = first_narrower(r, 1.8, 0.0, r.goal_arclength_mm);
+  EXPECT_EQ(m.branch, branch_named(c, "side"));
+  EXPECT_EQ(first_narrower(r, 1.0, 0.0, r.goal_arclength_mm).branch, -1);
+}
+}  // namespace

@@ -79,5 +79,8 @@ struct Narrowest {
   int branch = -1;  ///< centerline branch it lies on
 };
 Narrowest narrowest_point(const Route& route, double from_mm, double to_mm);
+/// The first route point between `from_mm` and `to_mm` whose radius is at most `radius_mm` (where
+/// a wire of that radius would stop); branch -1 when there is none.
+Narrowest first_narrower(const Route& route, double radius_mm, double from_mm, double to_mm);
 
 }  // namespace gwsim::selection
