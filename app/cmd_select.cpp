@@ -11,6 +11,7 @@
 #include <gwsim/core/json_fields.h>
 #include <gwsim/geometry/centerline_io.h>
 #include <gwsim/render/gl_context.h>
+#include <gwsim/relax/relax.h>
 #include <gwsim/render/render.h>
 #include <gwsim/selection/select.h>
 
@@ -43,6 +44,7 @@ struct CaseSpec {
   double entry_inset_mm = -1.0;
   int target_end = -1;
   std::string target_branch, target_point;
+  std::string target_curve;  // a centerline file whose one branch is attached to the case's centerline
   double tolerance_mm = 5.0;
   double end_inset_mm = 4.0;
 };
@@ -121,7 +123,7 @@ void read_sweep_file(const fs::path& path, SelectCli& cli, std::vector<CaseSpec>
     rd.only(c, p,
             {"name", "case", "mesh", "mask", "mask_rule", "mask_voxel_mm", "centerline", "input_frame", "entry_end",
              "entry_point", "entry_direction", "entry_inset_mm", "target_end", "target_branch", "target_point",
-             "tolerance_mm", "end_inset_mm"});
+             "target_curve", "tolerance_mm", "end_inset_mm"});
     CaseSpec s;
     s.name = rd.string(c, "name", p, "case" + std::to_string(i));
     s.vessel.case_dir = resolve(rd.string(c, "case", p, ""));
@@ -138,6 +140,7 @@ void read_sweep_file(const fs::path& path, SelectCli& cli, std::vector<CaseSpec>
     s.target_end = rd.integer(c, "target_end", p, -1);
     s.target_branch = rd.string(c, "target_branch", p, "");
     if (c.contains("target_point")) s.target_point = vec3_text(c.at("target_point"), p + "target_point", rd);
+    s.target_curve = resolve(rd.string(c, "target_curve", p, ""));
     s.tolerance_mm = rd.number(c, "tolerance_mm", p, s.tolerance_mm);
     s.end_inset_mm = rd.number(c, "end_inset_mm", p, s.end_inset_mm);
     specs.push_back(std::move(s));
@@ -155,9 +158,33 @@ selection::SelectionCase load_selection_case(const CaseSpec& spec) {
   c.wall = std::move(v.wall);
   c.lumen = std::move(v.lumen);
   c.centerline = std::move(*v.centerline);
-  const int given = (spec.target_end >= 0) + !spec.target_branch.empty() + !spec.target_point.empty();
-  if (given > 1) throw InvalidInputError("--target-end", "give one of --target-end, --target-branch, --target-point");
-  if (!spec.target_branch.empty()) {
+  const int given = (spec.target_end >= 0) + !spec.target_branch.empty() + !spec.target_point.empty() +
+                    !spec.target_curve.empty();
+  if (given > 1)
+    throw InvalidInputError("--target-end", "give one of --target-end, --target-branch, --target-point, --target-curve");
+  if (!spec.target_curve.empty()) {
+    // A curve drawn along the target vessel, attached to the centerline as a named branch.
+    geometry::CenterlineReadOptions cro;
+    cro.file_frame = geometry::parse_frame(spec.vessel.input_frame, "--input-frame");
+    const Centerline curve = geometry::read_centerline(spec.target_curve, cro);
+    if (curve.branches.size() != 1)
+      throw InvalidInputError(spec.target_curve, "--target-curve needs exactly one curve (found " +
+                                                     std::to_string(curve.branches.size()) + " branches)");
+    std::vector<Eigen::Vector3d> line;
+    for (int n : curve.branches[0].nodes) line.push_back(curve.nodes[n].position_mm);
+    std::string name = curve.branches[0].name.empty() ? fs::path(spec.target_curve).stem().string() : curve.branches[0].name;
+    for (const auto& b : c.centerline.branches)
+      if (b.name == name) name += " (curve)";
+    const relax::MeshWallDistance wall(c.wall, relax::MeshSign::FaceNormals);
+    try {
+      c.centerline = selection::attach_curve(c.centerline, line, name,
+                                             [&](const Eigen::Vector3d& p) { return -wall.signed_distance_mm(p); });
+    } catch (const InvalidInputError& e) {
+      throw InvalidInputError(spec.target_curve, e.what());
+    }
+    c.target.kind = selection::Target::Kind::BranchName;
+    c.target.branch_name = name;
+  } else if (!spec.target_branch.empty()) {
     c.target.kind = selection::Target::Kind::BranchName;
     c.target.branch_name = spec.target_branch;
   } else if (!spec.target_point.empty()) {
@@ -424,6 +451,10 @@ void add_select_command(CLI::App& app, CommandSlot& slot) {
       ->group("Target");
   cmd->add_option("--target-branch", cli->one.target_branch, "Target: a named centerline branch (its far end)")->group("Target");
   cmd->add_option("--target-point", cli->one.target_point, "Target: a point x,y,z (mm) in the vessel")->group("Target");
+  cmd->add_option("--target-curve", cli->one.target_curve,
+                  "Target: a curve drawn along the target vessel (e.g. a 3D Slicer .mrk.json), attached to the centerline "
+                  "as a branch; its far end")
+      ->group("Target");
   cmd->add_option("--tolerance", cli->one.tolerance_mm, "The tip must end within this distance of the goal (mm)")
       ->capture_default_str()
       ->group("Target");

@@ -359,6 +359,10 @@ Centerline centerline_from_surface(const TriangleMesh& surface, const Centerline
   // Closed copy for the skeleton and the end prolongation; radii use the real wall.
   TriangleMesh closed = detail::keep_faces(surface, std::vector<char>(surface.faces.size(), 1));
   if (topo.boundary_edges > 0) closed = detail::close_holes(closed, options.max_hole_edges, &rep.holes_filled);
+  // The skeleton contracts the surface along its normals: an inward-wound mesh (some OBJ exports)
+  // would grow a skeleton outside the vessel.
+  if (enclosed_volume(closed) < 0)
+    for (auto& f : closed.faces) std::swap(f[1], f[2]);
   detail::McfParams mp;
   mp.quality_speed_tradeoff = options.quality_speed_tradeoff;
   mp.medially_centered_speed_tradeoff = options.medially_centered_speed_tradeoff;

@@ -60,6 +60,49 @@ std::string describe(const Target& target) {
   return "?";
 }
 
+Centerline attach_curve(const Centerline& graph, const std::vector<Eigen::Vector3d>& curve_in, const std::string& name,
+                        const std::function<double(const Eigen::Vector3d&)>& radius_at, double max_gap_mm, int* end_node) {
+  if (curve_in.size() < 2) throw InvalidInputError("curve", name + ": needs at least 2 points");
+  if (graph.nodes.empty() || graph.branches.empty()) throw InvalidInputError("curve", "the centerline is empty");
+  auto nearest_node = [&](const Eigen::Vector3d& p) {
+    int best = 0;
+    for (int i = 1; i < static_cast<int>(graph.nodes.size()); ++i)
+      if ((graph.nodes[i].position_mm - p).squaredNorm() < (graph.nodes[best].position_mm - p).squaredNorm()) best = i;
+    return best;
+  };
+  const std::vector<Eigen::Vector3d>& curve = curve_in;
+  const int join = nearest_node(curve.front());
+  const double gap = (graph.nodes[join].position_mm - curve.front()).norm();
+  if (gap > max_gap_mm)
+    throw InvalidInputError("curve", name + ": its first point is " + std::to_string(gap) + " mm from the centerline (limit " +
+                                         std::to_string(max_gap_mm) + " mm)");
+  Centerline out = graph;
+  // Split the branch that passes through the join node, so the join is a graph node.
+  for (std::size_t br = 0; br < out.branches.size(); ++br) {
+    auto& ids = out.branches[br].nodes;
+    const auto it = std::find(ids.begin() + 1, ids.end() - 1, join);
+    if (ids.size() < 3 || it == ids.end() - 1) continue;
+    CenterlineBranch tail;
+    tail.name = out.branches[br].name;
+    tail.nodes.assign(it, ids.end());
+    ids.erase(it + 1, ids.end());
+    out.branches.push_back(std::move(tail));
+    break;
+  }
+  CenterlineBranch added;
+  added.name = name;
+  added.nodes.push_back(join);
+  for (const auto& p : curve) {
+    if ((p - out.nodes[added.nodes.back()].position_mm).norm() < 1e-6) continue;
+    added.nodes.push_back(static_cast<int>(out.nodes.size()));
+    out.nodes.push_back({p, std::max(0.0, radius_at(p))});
+  }
+  if (added.nodes.size() < 2) throw InvalidInputError("curve", name + ": all its points coincide with the join");
+  if (end_node) *end_node = added.nodes.back();
+  out.branches.push_back(std::move(added));
+  return out;
+}
+
 int nearest_end_node(const Centerline& cl, const Eigen::Vector3d& p) {
   int best = -1;
   for (int e : cl.end_nodes())

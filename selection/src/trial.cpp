@@ -1,6 +1,8 @@
 #include <gwsim/core/error.h>
 #include <gwsim/selection/trial.h>
 
+#include <Eigen/Geometry>
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -27,6 +29,26 @@ std::string format(const char* f, double a, double b = 0.0) {
 }
 
 double entry_inset(const Route& route, const Entry& entry) { return (entry.point_mm - route.points.front()).norm(); }
+
+// Largest distance to the wall over a disk _|_ to the route at arclength s (radius 6 mm);
+// infinity when the route point itself is outside the lumen (the centerline is wrong there, and
+// says nothing about the vessel's width).
+double local_lumen_radius(const Route& route, double s, const relax::WallDistance& wall) {
+  const Eigen::Vector3d c = route_point(route, s);
+  Eigen::Vector3d t = route_point(route, s + 0.5) - route_point(route, s - 0.5);
+  if (t.norm() < 1e-9) t = Eigen::Vector3d::UnitZ();
+  t.normalize();
+  const Eigen::Vector3d a = (std::abs(t.x()) < 0.9 ? Eigen::Vector3d::UnitX() : Eigen::Vector3d::UnitY()).cross(t).normalized();
+  const Eigen::Vector3d b = t.cross(a);
+  double best = -wall.signed_distance_mm(c);
+  if (best <= 0.0) return std::numeric_limits<double>::infinity();
+  for (int ring = 1; ring <= 24; ++ring)
+    for (int k = 0; k < 16; ++k) {
+      const double phi = 2.0 * 3.14159265358979 * k / 16, rho = 0.25 * ring;
+      best = std::max(best, -wall.signed_distance_mm(c + rho * (std::cos(phi) * a + std::sin(phi) * b)));
+    }
+  return best;
+}
 
 }  // namespace
 
@@ -73,8 +95,20 @@ TrialResult run_trial(const VesselRef& vessel, const Route& route, const Entry& 
       static_cast<std::size_t>(std::lower_bound(route.arclength_mm.begin(), route.arclength_mm.end(), route.goal_arclength_mm) -
                                route.arclength_mm.begin()))];
 
-  // A wire thicker than the lumen on the way cannot be suitable: say so before simulating.
-  const Narrowest narrow = first_narrower(route, props.radius_mm, inset, route.goal_arclength_mm);
+  // A wire thicker than the lumen on the way cannot be suitable: say so before simulating. The
+  // centerline's radius is the wall distance at its node, an underestimate where an automatic
+  // skeleton runs off-centre; so a narrow node only counts when it is inside the lumen and no
+  // point of the cross-section disk about it (up to 6 mm out) is farther than r from the wall.
+  Narrowest narrow{0.0, 0.0, -1};
+  for (double from = inset;;) {
+    const Narrowest n = first_narrower(route, props.radius_mm, from, route.goal_arclength_mm);
+    if (n.branch < 0) break;
+    if (local_lumen_radius(route, n.arclength_mm, wall_distance) <= props.radius_mm) {
+      narrow = n;
+      break;
+    }
+    from = n.arclength_mm + 1e-6;
+  }
   if (narrow.branch >= 0) {
     r.unsuitable_at_once = true;
     r.blocked = true;

@@ -7,6 +7,7 @@
 
 #include <Eigen/Core>
 
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -53,6 +54,19 @@ struct Route {
 
   double length_mm() const { return arclength_mm.empty() ? 0.0 : arclength_mm.back(); }
 };
+
+/// `graph` with `curve` (a polyline, e.g. a 3D Slicer curve drawn along a target vessel that an
+/// automatic centerline misses, drawn from its origin outward as 3D Slicer curves are) attached
+/// as a new branch named `name`: the curve's first point is joined to the nearest graph node (a
+/// branch passing through that node is split there, so the node becomes a bifurcation), and its
+/// last point is a new end node. Node
+/// radii along the curve come from `radius_at` (mm; e.g. the distance to the wall).
+/// Returns the index of the new end node in `*end_node` when not null. Throws InvalidInputError
+/// ("curve") for fewer than 2 points, an empty graph, or a curve whose first point is more than
+/// `max_gap_mm` from every graph node.
+Centerline attach_curve(const Centerline& graph, const std::vector<Eigen::Vector3d>& curve, const std::string& name,
+                        const std::function<double(const Eigen::Vector3d&)>& radius_at, double max_gap_mm = 30.0,
+                        int* end_node = nullptr);
 
 /// The end node of `centerline` nearest `p_mm` (-1 when there is none).
 int nearest_end_node(const Centerline& centerline, const Eigen::Vector3d& p_mm);
