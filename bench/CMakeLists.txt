@@ -4,9 +4,10 @@ file(GLOB GWSIM_BENCHES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 foreach(_src ${GWSIM_BENCHES})
   get_filename_component(_name ${_src} NAME_WE)
   add_executable(${_name} ${_src})
-  target_link_libraries(${_name} PRIVATE gwsim::segmentation gwsim::geometry gwsim::render gwsim::navigation gwsim::relax
+  target_link_libraries(${_name} PRIVATE gwsim::segmentation gwsim::geometry gwsim::render gwsim::navigation gwsim::relax gwsim::selection
                                          benchmark::benchmark nlohmann_json::nlohmann_json gwsim_warnings)
-  target_compile_definitions(${_name} PRIVATE GWSIM_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
+  target_compile_definitions(${_name} PRIVATE GWSIM_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data"
+                                               GWSIM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   set_target_properties(${_name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bench)
 endforeach()
 
