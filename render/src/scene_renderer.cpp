@@ -449,12 +449,13 @@ void main() {
 const char* kCompositeFragment = R"(#version 450 core
 uniform sampler2D sums;
 uniform ivec2 origin;
+uniform int scale;
 uniform float mu_vessel;
 uniform float mu_wire;
 uniform vec3 bright;
 out vec4 fragment_colour;
 void main() {
-  vec2 t = texelFetch(sums, ivec2(gl_FragCoord.xy) - origin, 0).rg;
+  vec2 t = texelFetch(sums, (ivec2(gl_FragCoord.xy) - origin) / scale, 0).rg;
   float intensity = exp(-mu_vessel * abs(t.r) - mu_wire * t.g);
   fragment_colour = vec4(bright * intensity, 1.0);
 }
@@ -728,6 +729,7 @@ void SceneRenderer::draw_fluoroscopy(const View& view_in, const Viewport& vp, co
   if (!(options.zoom > 0) || !std::isfinite(options.zoom)) throw InvalidInputError("FluoroscopyOptions.zoom", "must be positive");
   if (!std::isfinite(options.vessel_attenuation_per_mm) || !std::isfinite(options.wire_attenuation))
     throw InvalidInputError("FluoroscopyOptions", "attenuations must be finite");
+  if (options.downsample < 1 || options.downsample > 4) throw InvalidInputError("FluoroscopyOptions.downsample", "must be 1..4");
   Impl& m = *impl_;
   View view = view_in;
   view.perspective = false;
@@ -736,9 +738,11 @@ void SceneRenderer::draw_fluoroscopy(const View& view_in, const Viewport& vp, co
 
   GLint target = 0;
   glGetIntegerv(GL_DRAW_FRAMEBUFFER_BINDING, &target);
-  m.ensure_sums(vp.width, vp.height);
+  const int scale = options.downsample;
+  const int sw = (vp.width + scale - 1) / scale, sh = (vp.height + scale - 1) / scale;
+  m.ensure_sums(sw, sh);
   glBindFramebuffer(GL_DRAW_FRAMEBUFFER, m.sums_fbo);
-  glViewport(0, 0, vp.width, vp.height);
+  glViewport(0, 0, sw, sh);
   const float zero[4] = {0, 0, 0, 0};
   glClearNamedFramebufferfv(m.sums_fbo, GL_COLOR, 0, zero);
   glDisable(GL_DEPTH_TEST);
@@ -769,6 +773,7 @@ void SceneRenderer::draw_fluoroscopy(const View& view_in, const Viewport& vp, co
   glBindTextureUnit(0, m.sums_texture);
   glProgramUniform1i(m.composite, glGetUniformLocation(m.composite, "sums"), 0);
   glProgramUniform2i(m.composite, glGetUniformLocation(m.composite, "origin"), vp.x, vp.y);
+  glProgramUniform1i(m.composite, glGetUniformLocation(m.composite, "scale"), scale);
   glProgramUniform1f(m.composite, glGetUniformLocation(m.composite, "mu_vessel"),
                      static_cast<float>(options.vessel_attenuation_per_mm));
   glProgramUniform1f(m.composite, glGetUniformLocation(m.composite, "mu_wire"), static_cast<float>(options.wire_attenuation));

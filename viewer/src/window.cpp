@@ -426,6 +426,7 @@ struct ViewerWindow::Impl {
     renderer->draw(scene_view(), gl_viewport(scene_rect()), d);
     render::FluoroscopyOptions f;
     f.zoom = fluoro_zoom;
+    f.downsample = 2;  // half-resolution sums: 60 fps on llvmpipe at 1024 x 768 (the image is soft anyway)
     renderer->draw_fluoroscopy(fluoro_view(), gl_viewport(fluoro_rect()), f);
   }
 

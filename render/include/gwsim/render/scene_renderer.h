@@ -53,6 +53,10 @@ struct FluoroscopyOptions {
   Colour bright{0.92, 0.92, 0.90};          ///< unattenuated intensity (the detector's "white")
   double margin_fraction = 0.05;
   double zoom = 1.0;
+  /// The attenuation sums are accumulated at 1/downsample of the viewport's resolution (1..4) and
+  /// read back nearest: an X-ray image is soft anyway, and fill rate is what limits a software
+  /// rasteriser (llvmpipe) in an interactive window.
+  int downsample = 1;
 };
 
 /// Throws InvalidInputError for what render_scene refuses in a scene (non-finite points or
