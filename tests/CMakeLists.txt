@@ -7,7 +7,7 @@ set(GWSIM_TEST_LIBS_relax gwsim::relax gwsim::navigation gwsim::geometry gwsim::
 set(GWSIM_TEST_LIBS_render gwsim::render gwsim::geometry gwsim::segmentation nlohmann_json::nlohmann_json)
 set(GWSIM_TEST_LIBS_selection gwsim::selection gwsim::navigation gwsim::geometry gwsim::segmentation nlohmann_json::nlohmann_json)
 set(GWSIM_TEST_LIBS_viewer gwsim::viewer gwsim::render gwsim::navigation gwsim::geometry gwsim::segmentation nlohmann_json::nlohmann_json)
-set(GWSIM_TEST_LIBS_app gwsim::geometry gwsim::segmentation nlohmann_json::nlohmann_json)
+set(GWSIM_TEST_LIBS_app gwsim::geometry gwsim::segmentation gwsim::viewer nlohmann_json::nlohmann_json)
 
 add_library(gwsim_test_support INTERFACE)
 target_include_directories(gwsim_test_support INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/support)
