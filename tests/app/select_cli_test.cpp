@@ -12,6 +12,8 @@
 
 #include <gtest/gtest.h>
 
+#include <unistd.h>
+
 #include <fstream>
 #include <numbers>
 #include <regex>
@@ -47,13 +49,19 @@ CaseFiles write_case(const segmentation::TubeModel& model, const fs::path& dir) 
   return f;
 }
 
+// Written once per process, outside the tests' scratch folders (which each test empties).
+fs::path fixture_dir(const std::string& name) {
+  const fs::path dir = fs::temp_directory_path() / "gwsim-tests" / ("select-cli-" + name + "-" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  return dir;
+}
 const CaseFiles& phantom() {
-  static const CaseFiles f = write_case(segmentation::paper_phantom(), test::scratch_dir() / "phantom-case");
+  static const CaseFiles f = write_case(segmentation::paper_phantom(), fixture_dir("phantom"));
   return f;
 }
 const CaseFiles& small_y() {
   static const CaseFiles f =
-      write_case(segmentation::y_bifurcation(25.0, 20.0, 35 * std::numbers::pi / 180, 3.0, 2.2), test::scratch_dir() / "y-case");
+      write_case(segmentation::y_bifurcation(25.0, 20.0, 35 * std::numbers::pi / 180, 3.0, 2.2), fixture_dir("y"));
   return f;
 }
 
@@ -66,17 +74,7 @@ std::string read_text(const fs::path& p) {
   return ss.str();
 }
 
-/// Drops what varies from run to run: run times in results/ranking JSON, the CSV's last column,
-/// the Markdown table's time column.
-json without_times(json j) {
-  if (j.is_object()) {
-    j.erase("run_time_s");
-    for (auto& [k, v] : j.items()) v = without_times(v);
-  } else if (j.is_array()) {
-    for (auto& v : j) v = without_times(v);
-  }
-  return j;
-}
+/// Drops what varies from run to run: the CSV's last column, the Markdown table's time column.
 std::string csv_without_times(const std::string& csv) { return std::regex_replace(csv, std::regex(",[^,\n]*\n"), "\n"); }
 std::string md_without_times(const std::string& md) { return std::regex_replace(md, std::regex(" [0-9.]+ \\|\n"), " |\n"); }
 
@@ -191,12 +189,12 @@ TEST(SelectCli, ShardsMergeIntoTheReportOfOneRun) {
     (*j)["shard"] = nullptr;
     for (auto& rec : (*j)["records"]) rec["render"] = "";
   }
-  EXPECT_EQ(without_times(a), without_times(b));
+  EXPECT_EQ(test::without_times(a), test::without_times(b));
   json ra = test::read_json(one / "ranking.json"), rb = test::read_json(merged / "ranking.json");
   for (auto* j : {&ra, &rb})
     for (auto& g : (*j)["groups"])
       for (auto& rec : g["ranking"]) rec["render"] = "";
-  EXPECT_EQ(without_times(ra), without_times(rb));
+  EXPECT_EQ(test::without_times(ra), test::without_times(rb));
   EXPECT_EQ(csv_without_times(read_text(one / "ranking.csv")), csv_without_times(read_text(merged / "ranking.csv")));
   std::string md_one = md_without_times(read_text(one / "report.md"));
   md_one = std::regex_replace(md_one, std::regex("!\\[[^\n]*\\]\\([^)]*\\)\n"), "");

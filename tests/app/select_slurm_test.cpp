@@ -68,15 +68,6 @@ struct LocalCluster {
   std::string env() const { return "SLURM_CONF='" + dir + "/slurm.conf' GWSIM='" + std::string(GWSIM_BINARY) + "' "; }
 };
 
-json without_times(json j) {
-  if (j.is_object()) {
-    j.erase("run_time_s");
-    for (auto& [k, v] : j.items()) v = without_times(v);
-  } else if (j.is_array()) {
-    for (auto& v : j) v = without_times(v);
-  }
-  return j;
-}
 
 TEST(SelectSlurm, AJobArraySweepMergesToTheSingleProcessResult) {
   const std::string why = missing_slurm();
@@ -125,8 +116,8 @@ TEST(SelectSlurm, AJobArraySweepMergesToTheSingleProcessResult) {
   ASSERT_EQ(single.code, 0) << single.output;
   json a = test::read_json(one / "results.json"), b = test::read_json(out / "merged" / "results.json");
   a["shard"] = b["shard"] = nullptr;
-  EXPECT_EQ(without_times(a), without_times(b));
-  EXPECT_EQ(without_times(test::read_json(one / "ranking.json")), without_times(test::read_json(out / "merged" / "ranking.json")));
+  EXPECT_EQ(test::without_times(a), test::without_times(b));
+  EXPECT_EQ(test::without_times(test::read_json(one / "ranking.json")), test::without_times(test::read_json(out / "merged" / "ranking.json")));
   EXPECT_EQ(test::expect_consistent_report(out / "merged"), 6);
 }
 

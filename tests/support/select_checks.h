@@ -15,6 +15,17 @@
 
 namespace gwsim::test {
 
+/// `j` without its "run_time_s" fields, at any depth (the only values that vary run to run).
+inline nlohmann::json without_times(nlohmann::json j) {
+  if (j.is_object()) {
+    j.erase("run_time_s");
+    for (auto& [k, v] : j.items()) v = without_times(v);
+  } else if (j.is_array()) {
+    for (auto& v : j) v = without_times(v);
+  }
+  return j;
+}
+
 inline bool starts_with(const std::string& s, const std::string& p) { return s.rfind(p, 0) == 0; }
 
 /// The rule of selection/select.h as a sort key (smaller is better).

@@ -173,7 +173,14 @@ TEST(ViewerSession, DeadEndGivesABlockedVerdictNamingTheSegment) {
   const auto st = s.push(45.0);  // the tube is 30 mm long and capped
   ASSERT_TRUE(st.blocked());
   EXPECT_TRUE(s.last_verdict().blocked);
-  EXPECT_LT(s.wire().insertion_depth_mm, 30.0);
+  // Stopped short of the push; the wire may first curl into the capped end (a 0.8 mm wire in a
+  // 6 mm tube), so the depth is not bounded by the tube's length.
+  EXPECT_LT(s.wire().insertion_depth_mm, 45.0);
+  const auto& joints = s.wire().joint_positions_mm;
+  for (std::size_t i = navigation::first_free_joint(s.wire()); i < joints.size(); ++i) {
+    EXPECT_GE(joints[i].z(), -1e-9) << "joint " << i << " past a cap";
+    EXPECT_LE(joints[i].z(), 30.0 + 1e-9) << "joint " << i << " past a cap";
+  }
   const std::string text = s.verdict_text();
   EXPECT_NE(text.find("blocked at segment " + std::to_string(s.last_verdict().segment)), std::string::npos) << text;
   // Timings split: detection and cancellation are parts of the action's total.
