@@ -262,18 +262,58 @@ struct Navigator::Impl {
         if (wa != wb) return wa;
         return a.score > b.score;
       });
-      for (const Candidate& cand : ring) {
+      auto clear = [&](const Eigen::Vector3d& dir) {
         ++out.tested;
-        const auto q = detail::CylinderQuery::make({c, c + l * cand.dir, r});
-        const bool hit = linear ? bvh.collides_subset(q, subset) : bvh.collides(q);
-        if (hit) continue;
+        const auto q = detail::CylinderQuery::make({c, c + l * dir, r});
+        return !(linear ? bvh.collides_subset(q, subset) : bvh.collides(q));
+      };
+      for (std::size_t i = 0; i < ring.size(); ++i) {
+        const Candidate& cand = ring[i];
+        if (!clear(cand.dir)) continue;
         out.found = true;
         out.within = cand.bend <= lim;
         out.best = cand;
+        if (out.within) return out;
+        // The first clear ring lies beyond theta_max, but the rings are ring_step apart: the bend
+        // that clears may lie between the last blocked ring and this one, within the limit.
+        // Try each clear candidate of the ring pulled back onto the limit (along the arc from the
+        // rest direction), best score first, before angular propagation is asked for.
+        for (std::size_t j = i; j < ring.size(); ++j) {
+          if (j != i && !clear(ring[j].dir)) continue;
+          Candidate on_limit;
+          if (limit_projection(parent, rest, rest_frame.col(2), ring[j].dir, lim, on_limit) &&
+              end_inside(w, c + l * on_limit.dir, on_limit.dir) && clear(on_limit.dir)) {
+            on_limit.score = tie_score(on_limit.dir, c + l * on_limit.dir, guide, l);
+            out.within = true;
+            out.best = on_limit;
+            return out;
+          }
+        }
         return out;
       }
     }
     return out;
+  }
+
+  // The direction on the arc from `rest_dir` to `dir` whose bend from rest is theta_max (just
+  // inside: bisection on the arc), as a candidate. False when the arc never leaves the limit.
+  static bool limit_projection(const SegmentFrame& parent, const Eigen::Vector2d& rest, const Eigen::Vector3d& rest_dir,
+                               const Eigen::Vector3d& dir, double lim, Candidate& out) {
+    const double arc = std::atan2(rest_dir.cross(dir).norm(), rest_dir.dot(dir));
+    if (!(arc > 1e-12)) return false;
+    const Eigen::Vector3d axis = rest_dir.cross(dir).normalized();
+    auto at = [&](double a) { return Eigen::Vector3d(Eigen::AngleAxisd(a, axis).toRotationMatrix() * rest_dir); };
+    auto bend = [&](double a) { return (angle_to(parent, at(a)) - rest).norm(); };
+    if (bend(arc) <= lim) return false;
+    double lo = 0, hi = arc;
+    for (int it = 0; it < 30; ++it) {
+      const double mid = 0.5 * (lo + hi);
+      (bend(mid) <= lim ? lo : hi) = mid;
+    }
+    out.dir = at(lo);
+    out.theta = angle_to(parent, out.dir);
+    out.bend = (out.theta - rest).norm();
+    return out.bend <= lim;
   }
 
   void set_joint(Guidewire& w, int j, const Eigen::Vector2d& th) {

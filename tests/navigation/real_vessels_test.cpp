@@ -1,16 +1,20 @@
 // Insertions into real vessel meshes (shared data; skipped when absent): the stEVE aortic arch
-// (descending aorta -> over the arch -> each supra-aortic branch its centerlines name) and the
-// vmtk abdominal aorta (inlet -> both iliac branches). A route is a path on the vessel's own
-// centerline graph; the wire (angled tip) is pushed along it and, at each fork on the way,
-// twisted toward the next branch of the path (twist_toward a point 5 mm into it, trying nearby
-// twists when that fails, as a physician would), then pushed on.
-// Asserts what must always hold (no wall intersection after cancellation, joint limits, a clear
-// verdict when blocked) and reaching where it is physically plausible; prints and records which
-// branch was reached, with which twists, or where and why the wire stopped.
+// (descending aorta -> over the arch -> each supra-aortic branch its centerlines name). A route
+// follows the vessel's own centerline graph along the aorta, then the branch's curve; the wire
+// (angled tip) is pushed along it as an operator would: the tip kept turned toward the lumen
+// ahead, pulled back and turned when blocked, and at each fork on the way twisted toward the next
+// branch (twist_toward a point 5 mm into it, trying nearby twists when that fails), then pushed
+// on. A small catalogue of wires is tried per branch, as one takes another wire when one does
+// not go.
+// Asserts what must always hold (no wall intersection after cancellation, every joint inside the
+// surface, joint limits, a clear verdict when blocked) and reaching where it is physically
+// plausible; prints and records which branch was reached, with which wire, tip and twists, or
+// where and why the wire stopped.
 #include <gwsim/geometry/centerline_extraction.h>
 #include <gwsim/geometry/centerline_io.h>
 #include <gwsim/geometry/mesh_io.h>
 #include <gwsim/geometry/mesh_mask.h>
+#include <gwsim/geometry/queries.h>
 #include <gwsim/navigation/navigate.h>
 #include <gwsim/render/render.h>
 #include <gwsim/segmentation/image_io.h>
@@ -175,21 +179,66 @@ struct Aim {
   double route_mm;  // push until the tip is this far along the route
 };
 
+// How the operator pushes: in pieces of at most 10 mm; before each piece, with steer_ahead_mm > 0,
+// the shaped tip is turned toward the lumen that far ahead along the route when it points more
+// than 15 deg away from it (what one does under fluoroscopy: keep the angled tip pointing along
+// the vessel, not into its wall). With recover, when a piece is blocked or the tip stops
+// advancing along the route for two pieces (it buckles or folds back in a wide lumen), the wire
+// is pulled back to 6 mm before where the tip last advanced, the tip turned by 90, -90, then
+// 180 deg, and pushed on: at most three such recoveries at one place.
+struct PushStyle {
+  double steer_ahead_mm = 0;
+  bool recover = false;
+};
+
 // Pushes in pieces until the tip lies `target_mm` along the route (or blocked / no progress /
 // wire used up). Returns the last stats.
-StepStats push_to(Navigator& nav, Guidewire& w, const Route& route, double target_mm, double limit_depth_mm) {
+StepStats push_to(Navigator& nav, Guidewire& w, const Route& route, double target_mm, double limit_depth_mm,
+                  const PushStyle& style) {
   StepStats st;
-  int stalls = 0;
+  int stalls = 0, recoveries = 0;
+  double best_s = locate(route.line, w.joint_positions_mm.back()).first, best_depth = w.insertion_depth_mm;
   for (int it = 0; it < 200; ++it) {
     const double s_tip = locate(route.line, w.joint_positions_mm.back()).first;
     if (s_tip >= target_mm) break;
     const double left = limit_depth_mm - w.insertion_depth_mm;
     if (left <= 1e-6) break;
     const double piece = std::min({left, std::max(1.0, target_mm - s_tip), 10.0});
+    if (style.steer_ahead_mm > 0) {
+      const Vector3d tip = w.joint_positions_mm.back();
+      const double turn = twist_toward(w, point_at(route.line, s_tip + style.steer_ahead_mm) - tip);
+      if (std::abs(turn) > 15 * kDeg) {
+        const Guidewire keep = w;
+        if (nav.twist(w, turn).blocked()) w = keep;
+      }
+    }
+    const Guidewire before = w;
     st = nav.push(w, piece);
-    if (st.blocked() || st.limit_reached) break;
     const double s_new = locate(route.line, w.joint_positions_mm.back()).first;
-    stalls = s_new > s_tip + 0.2 ? 0 : stalls + 1;
+    if (s_new > best_s + 0.2) {
+      if (s_new > best_s + 5.0) recoveries = 0;
+      best_s = s_new, best_depth = w.insertion_depth_mm, stalls = 0;
+    } else {
+      ++stalls;
+    }
+    if (std::getenv("GWSIM_REAL_DEBUG")) {
+      const auto [sd, dd] = locate(route.line, w.joint_positions_mm.back());
+      std::printf("  push %.1f: depth %.1f tip %.1f mm along the route, %.1f from it; collisions %d, AP %d %s\n", piece,
+                  w.insertion_depth_mm, sd, dd, st.collisions, st.ap_events, st.verdict.message.c_str());
+    }
+    if (st.limit_reached) break;
+    if (style.recover && (st.blocked() || stalls >= 2) && recoveries < 3) {
+      if (st.blocked()) w = before;
+      const StepStats back = nav.pull(w, std::max(0.0, w.insertion_depth_mm - best_depth) + 6.0);
+      const double turns_deg[] = {90.0, -90.0, 180.0};
+      const Guidewire keep = w;
+      if (back.blocked() || nav.twist(w, turns_deg[recoveries] * kDeg).blocked()) w = keep;
+      ++recoveries;
+      stalls = 0;
+      st = StepStats{};
+      continue;
+    }
+    if (st.blocked()) break;
     if (stalls >= 4) break;  // the tip does not advance along the route (buckling in a wide lumen)
   }
   return st;
@@ -216,6 +265,7 @@ struct InsertOptions {
   double aim_mm = 5;            // twist toward the route point this far past the fork
   double end_mm = 0;            // push until the tip is here along the route
   std::vector<double> offsets_deg{0, 45, -45, 90, -90, 135, -135, 180};
+  PushStyle push;
 };
 
 Insertion insert(Navigator& nav, const Route& route, const WireProperties& props,
@@ -230,7 +280,7 @@ Insertion insert(Navigator& nav, const Route& route, const WireProperties& props
   for (std::size_t f = 0; f < route.forks.size() && !st.blocked(); ++f) {
     const Fork& fork = route.forks[f];
     if (fork.at_mm <= o.entry_mm + 1.0) continue;
-    st = push_to(nav, w, route, fork.at_mm - o.lead_mm, limit);
+    st = push_to(nav, w, route, fork.at_mm - o.lead_mm, limit, o.push);
     if (st.blocked()) break;
     const Guidewire before = w;
     bool passed = false;
@@ -241,7 +291,7 @@ Insertion insert(Navigator& nav, const Route& route, const WireProperties& props
       const Vector3d tip = w.joint_positions_mm.back();
       const double twist = twist_toward(w, point_at(route.line, fork.at_mm + o.aim_mm) - tip) + offset * kDeg;
       st = nav.twist(w, twist);
-      if (!st.blocked()) st = push_to(nav, w, route, fork.at_mm + o.check_mm, limit);
+      if (!st.blocked()) st = push_to(nav, w, route, fork.at_mm + o.check_mm, limit, o.push);
       const Vector3d t = w.joint_positions_mm.back();
       const auto [s_t, d_t] = locate(route.line, t);
       passed = !st.blocked() && s_t >= fork.at_mm + 0.5 * o.check_mm && d_t <= o.near_mm;
@@ -260,7 +310,7 @@ Insertion insert(Navigator& nav, const Route& route, const WireProperties& props
     }
     ++out.forks_passed;
   }
-  if (out.stopped_at.empty() && !st.blocked()) st = push_to(nav, w, route, o.end_mm, limit);
+  if (out.stopped_at.empty() && !st.blocked()) st = push_to(nav, w, route, o.end_mm, limit, o.push);
   out.blocked = st.blocked();
   if (st.blocked()) out.verdict = to_string(st.verdict.reason) + ": " + st.verdict.message;
   out.wire = w;
@@ -268,11 +318,11 @@ Insertion insert(Navigator& nav, const Route& route, const WireProperties& props
   return out;
 }
 
-WireProperties angled_wire(int segments, double tip_deg) {
+WireProperties angled_wire(int segments, double tip_deg, double theta_max_deg = 30) {
   WireProperties p;
   p.segment_length_mm = 2.0;
   p.radius_mm = 0.45;  // 0.035"
-  p.theta_max_rad = 30 * kDeg;
+  p.theta_max_rad = theta_max_deg * kDeg;
   p.stiffness = 10;
   p.segment_count = segments;
   p.tip.shape = TipShape::Angled;
@@ -289,10 +339,11 @@ TriangleMesh outward(TriangleMesh m) {
 
 }  // namespace
 
-// WORK IN PROGRESS (disabled): the wire blocks / stalls in the descending aorta about 90-100 mm
-// past the entry, before the arch; run with --gtest_also_run_disabled_tests.
-// GWSIM_REAL_PNG=1 renders each final wire; GWSIM_REAL_TARGET=1 adds the route as target branch.
-TEST(RealVessels, DISABLED_SteveArchFromTheDescendingAortaIntoTheSupraAorticBranches) {
+// Knobs for looking into it: GWSIM_REAL_PNG=1 renders each final wire (front and top views) into
+// the test's scratch folder; GWSIM_REAL_TARGET=1 adds the route as target branch;
+// GWSIM_REAL_SHIFT=<mm> moves the entry along the route (sensitivity); GWSIM_REAL_TRIALS=1
+// prints every wire tried; GWSIM_REAL_DEBUG=1 prints every push piece.
+TEST(RealVessels, SteveArchFromTheDescendingAortaIntoTheSupraAorticBranches) {
   GWSIM_REQUIRE_SHARED(obj, "steve-arch/vessel_architecture_collision.obj");
   const auto t0 = std::chrono::steady_clock::now();
   const TriangleMesh wall = geometry::read_mesh(obj);
@@ -302,6 +353,7 @@ TEST(RealVessels, DISABLED_SteveArchFromTheDescendingAortaIntoTheSupraAorticBran
   geometry::CenterlineReport report;
   const Centerline graph = geometry::centerline_from_surface(outward(wall), {}, &report);
   const Mask lumen = geometry::mask_from_closed_mesh(wall, 0.75);
+  const geometry::SurfaceDistance surface(wall);  // exact inside test for the invariants
   const double prep_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 
   struct Curve {
@@ -410,7 +462,26 @@ TEST(RealVessels, DISABLED_SteveArchFromTheDescendingAortaIntoTheSupraAorticBran
       }
     }
 
-  int reached = 0;
+  // A small catalogue of angled 0.035" wires tried in turn for each branch (a physician takes
+  // another wire when one does not go): theta_max per 2 mm joint 15 deg first (smallest bend
+  // radius l / theta_max = 7.6 mm, so the body cannot prolapse in the 20-25 mm aorta, where 30
+  // deg (3.8 mm) folds back on itself), then 12 and 18; tip 60 or 45 deg over 3 joints; the tip
+  // steered toward the route 10 or 20 mm ahead; twisted toward each fork 4 or 10 mm before it;
+  // and when none of these goes, all again from a sheath placed 6 mm further in (the wire's
+  // path in a wide lumen is sensitive to where it starts: a small change of the start gives
+  // another sequence of wall contacts).
+  struct Trial {
+    double entry_offset_mm, theta_max_deg, tip_deg, steer_ahead_mm, lead_mm;
+  };
+  std::vector<Trial> catalogue;
+  for (const double entry_offset : {0.0, 6.0})
+    for (const double theta : {15.0, 12.0, 18.0})
+      for (const double tip : {60.0, 45.0})
+        for (const double ahead : {10.0, 20.0})
+          for (const double lead : {4.0, 10.0}) catalogue.push_back({entry_offset, theta, tip, ahead, lead});
+  const bool png = std::getenv("GWSIM_REAL_PNG") != nullptr;
+  const auto png_dir = png ? gwsim::test::scratch_dir() : std::filesystem::path();
+  std::map<std::string, bool> reached_by_name;
   std::string summary;
   for (std::size_t r = 0; r < hybrid.size(); ++r) {
     const Route& route = hybrid[r];
@@ -420,37 +491,47 @@ TEST(RealVessels, DISABLED_SteveArchFromTheDescendingAortaIntoTheSupraAorticBran
     nopt.target_branch = std::getenv("GWSIM_REAL_TARGET") ? 0 : -1;
     Navigator nav(wall, lumen, &guide, nopt);
     InsertOptions io;
-    io.entry_mm = entry_mm;
+    const double shift = std::getenv("GWSIM_REAL_SHIFT") ? std::atof(std::getenv("GWSIM_REAL_SHIFT")) : 0.0;
+    io.push.recover = true;
     const double s0 = route.forks.front().at_mm;
     io.end_mm = s0 + std::min(std::max(diverge[r], 10.0) + 30.0, length(curves[r].line) - 5.0);
     Insertion best;
-    std::string tip_name;
+    Trial used{};
     bool ok = false;
-    double s_c = 0, d_c = 0;
-    for (const double tip_deg : {45.0, 60.0}) {
-      best = insert(nav, route, angled_wire(200, tip_deg), io);
-      tip_name = "angled " + std::to_string(static_cast<int>(tip_deg)) + " deg over 3 joints";
+    int tried = 0;
+    double s_c = 0, d_c = 0, seconds = 0;
+    for (const Trial& t : catalogue) {
+      ++tried;
+      io.entry_mm = entry_mm + shift + t.entry_offset_mm;
+      io.push.steer_ahead_mm = t.steer_ahead_mm;
+      io.lead_mm = t.lead_mm;
+      best = insert(nav, route, angled_wire(200, t.tip_deg, t.theta_max_deg), io);
+      used = t;
+      seconds += best.seconds;
       const Vector3d tip = best.wire.joint_positions_mm.back();
       std::tie(s_c, d_c) = locate(curves[r].line, tip);
       bool nearest = true;
       for (std::size_t o = 0; o < curves.size(); ++o)
         if (o != r && locate(curves[o].line, tip).second < d_c - 1e-9) nearest = false;
       ok = nearest && d_c <= 5.0 && s_c >= std::max(10.0, diverge[r] + 5.0);
-      // Invariants that hold whatever happened.
+      // Invariants that hold whatever happened: clear of the wall (exact test), every joint past
+      // the insertion point in the lumen, joint limits, a verdict when blocked.
       const auto hits = nav.colliding_segments(best.wire);
       EXPECT_TRUE(hits.empty()) << route.name << ": segment " << hits.front() << " intersects the wall";
+      for (int j = first_free_joint(best.wire); j <= best.wire.segment_count(); ++j)
+        EXPECT_LT(surface.signed_distance_mm(best.wire.joint_positions_mm[j]), 0.0) << route.name << ": joint " << j << " outside the lumen";
       EXPECT_LE(max_free_joint_deviation(best.wire), best.wire.properties.theta_max_rad + 1e-9) << route.name;
+      EXPECT_EQ(best.wire.segment_count(), 200);
       if (best.blocked) {
-        EXPECT_FALSE(best.verdict.empty());
+        EXPECT_NE(best.verdict.find(": blocked at segment "), std::string::npos) << best.verdict;
       }
+      if (std::getenv("GWSIM_REAL_TRIALS"))
+        std::printf("  %s wire %d: depth %.0f, forks %d/%zu, tip %.1f along the curve %.1f from it, stopped [%s] %s\n",
+                    route.name.c_str(), tried, best.wire.insertion_depth_mm, best.forks_passed, route.forks.size(), s_c, d_c,
+                    best.stopped_at.c_str(), best.verdict.substr(0, 90).c_str());
       if (ok) break;
     }
-    if (std::getenv("GWSIM_REAL_PNG")) {
-      const auto& W = best.wire;
-      std::printf("P0 %.0f %.0f %.0f d0 %.2f %.2f %.2f depth %.0f tip %.0f %.0f %.0f s_route %.0f\n", W.insertion_point_mm.x(),
-                  W.insertion_point_mm.y(), W.insertion_point_mm.z(), W.insertion_direction.x(), W.insertion_direction.y(),
-                  W.insertion_direction.z(), W.insertion_depth_mm, W.joint_positions_mm.back().x(), W.joint_positions_mm.back().y(),
-                  W.joint_positions_mm.back().z(), locate(route.line, W.joint_positions_mm.back()).first);
+    if (png) {
       render::Scene scene;
       scene.meshes.push_back({wall, {0.85, 0.25, 0.25}, 0.2});
       scene.centerlines.push_back({guide, {0.1, 0.3, 0.9}, 2});
@@ -460,23 +541,28 @@ TEST(RealVessels, DISABLED_SteveArchFromTheDescendingAortaIntoTheSupraAorticBran
       ro.columns = 1;
       ro.width_px = 1200;
       ro.height_px = 600;
-      render::render_scene_png(gwsim::test::scratch_dir() / (route.name + ".png"), scene, ro);
+      render::render_scene_png(png_dir / (route.name + ".png"), scene, ro);
     }
     std::string twists;
     for (double t : best.twists_deg) twists += (twists.empty() ? "" : ",") + std::to_string(static_cast<int>(std::lround(t)));
-    char line[900];
+    char line[1000];
     std::snprintf(line, sizeof line,
-                  "%s: %s (tip %s; entry %.0f mm along the route in the descending aorta, r %.1f mm; depth %.0f mm; "
-                  "forks passed %d/%zu, twists [%s] deg; tip %.1f mm along the curve, %.1f mm from it, curve leaves the "
-                  "others at %.0f mm; %s%s%s; %.2f s)",
-                  route.name.c_str(), ok ? "reached" : "NOT reached", tip_name.c_str(), entry_mm, widest,
-                  best.wire.insertion_depth_mm, best.forks_passed, route.forks.size(), twists.c_str(), s_c, d_c,
+                  "%s: %s (wire %d of %zu: theta_max %.0f deg per 2 mm, tip angled %.0f deg over 3 joints, steered %.0f mm "
+                  "ahead, twisted %.0f mm before each fork; entry %.0f mm along the route in the descending aorta, r %.1f mm; depth %.0f mm; forks passed "
+                  "%d/%zu, twists at the forks [%s] deg, final twist %.0f deg; tip %.1f mm along the curve, %.1f mm from it, "
+                  "curve leaves the others at %.0f mm; %s%s%s; %.2f s, %.2f s for all wires tried)",
+                  route.name.c_str(), ok ? "reached" : "NOT reached", tried, catalogue.size(), used.theta_max_deg,
+                  used.tip_deg, used.steer_ahead_mm, used.lead_mm, io.entry_mm, widest, best.wire.insertion_depth_mm, best.forks_passed,
+                  route.forks.size(), twists.c_str(), std::remainder(best.wire.twist_rad, 2 * kPi) / kDeg, s_c, d_c,
                   diverge[r], best.stopped_at.empty() ? "" : ("stopped at " + best.stopped_at + "; ").c_str(),
-                  best.blocked ? "blocked: " : "", best.verdict.c_str(), best.seconds);
+                  best.blocked ? "then blocked: " : "", best.verdict.c_str(), best.seconds, seconds);
     std::printf("%s\n", line);
     RecordProperty(route.name, line);
     summary += line + std::string("\n");
-    reached += ok;
+    reached_by_name[route.name] = ok;
   }
-  EXPECT_GE(reached, 2) << summary;
+  // With an angled tip steered along the lumen both common carotids are reachable from the
+  // descending aorta (the vertebrals, off the subclavians, are reported, not required).
+  EXPECT_TRUE(reached_by_name["LCCA"]) << summary;
+  EXPECT_TRUE(reached_by_name["RCCA"]) << summary;
 }

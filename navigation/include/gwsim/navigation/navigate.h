@@ -20,10 +20,16 @@
 //     rest direction of joint n, smallest bend first; P must be inside the lumen Mask
 //     (optionally with margin r); the cylinder CP is tested exactly against the triangles whose
 //     bounding spheres meet the ball about C (subset gathered once per cancellation). The first
-//     ring with a clear candidate wins; within it, the best tie-break score (below). Joint n+1
+//     ring with a clear candidate wins; within it, the best tie-break score (below). When that
+//     ring lies beyond theta_max, its clear candidates, best score first, are each pulled back
+//     along their arc from the rest direction onto the limit (bisection) and the first one that
+//     is inside and clear is taken: the rings are ring_step apart, so a bend within the limit may
+//     clear between the last blocked ring and the first clear one (without this, a 3 deg ring
+//     spacing made theta_max 30 deg act as 27 deg, and an excess of a hair over the limit blocked
+//     the wire because AP cannot add a rotation that small). Joint n+1
 //     is then turned so that segment n+1 keeps its world direction (within its limit): the distal
-//     wire is carried along rather than swung about joint n. When the
-//     needed bend exceeds theta_max, angular propagation (AP) rotates joints n-1, n-2, ... about
+//     wire is carried along rather than swung about joint n. When no direction within the limit
+//     clears, angular propagation (AP) rotates joints n-1, n-2, ... about
 //     the missing rotation's axis, each within its own limit, re-checking the moved segments
 //     exactly, until segment n fits within its limit;
 //  4. recovers the tip shape: each shaped-tip joint is moved toward its rest angle as far as the
