@@ -19,6 +19,8 @@
 #include <gwsim/segmentation/image_io.h>
 #include <gwsim/segmentation/phantom.h>
 #include <gwsim/segmentation/segment.h>
+#include <gwsim/selection/route.h>
+#include <gwsim/selection/trial.h>
 
 #include <unistd.h>
 
@@ -66,99 +68,11 @@ struct PreparedCase {
   std::string figure;  // "fig9" / "fig10"
   VesselCase vessel;
   int entry_node = -1;
-  int target_node = -1;
-  std::vector<int> route_branches;
-  std::vector<Eigen::Vector3d> route_points;  // polyline from the entry end to the target end
-  std::vector<double> route_arclength;        // arclength of each route point (mm)
-  std::vector<double> fork_arclength;         // arclength of the junction after route branch k
+  selection::Route route;  // from the entry end to the farthest end (selection::plan_route)
   ordered_json info = ordered_json::object();
 };
 
 const Centerline& centerline_of(const PreparedCase& c) { return *c.vessel.centerline; }
-
-/// The route from `entry` to the end node farthest along the centerline graph (the longest path a
-/// wire pushed from the entry can follow; through the main vessel rather than a short side branch).
-void plan_route(PreparedCase& c) {
-  const Centerline& cl = centerline_of(c);
-  // Graph over branch end points.
-  std::map<int, std::vector<int>> incident;  // node -> branches
-  for (std::size_t b = 0; b < cl.branches.size(); ++b) {
-    incident[cl.branches[b].nodes.front()].push_back(static_cast<int>(b));
-    incident[cl.branches[b].nodes.back()].push_back(static_cast<int>(b));
-  }
-  // Dijkstra by length (a tree in practice; loops of a maze are handled too).
-  std::map<int, double> dist;
-  std::map<int, int> via;  // node -> branch it was reached through
-  using Item = std::pair<double, int>;
-  std::priority_queue<Item, std::vector<Item>, std::greater<>> queue;
-  dist[c.entry_node] = 0.0;
-  queue.push({0.0, c.entry_node});
-  while (!queue.empty()) {
-    const auto [d, node] = queue.top();
-    queue.pop();
-    if (d > dist[node]) continue;
-    for (int b : incident[node]) {
-      const auto& ids = cl.branches[b].nodes;
-      const int other = ids.front() == node ? ids.back() : ids.front();
-      const double nd = d + cl.branch_length_mm(b);
-      if (!dist.count(other) || nd < dist[other]) {
-        dist[other] = nd;
-        via[other] = b;
-        queue.push({nd, other});
-      }
-    }
-  }
-  const auto degrees = cl.node_degrees();
-  double best = -1.0;
-  for (const auto& [node, d] : dist)
-    if (node != c.entry_node && degrees[node] == 1 && d > best) {
-      best = d;
-      c.target_node = node;
-    }
-  if (c.target_node < 0) throw InvalidInputError(c.name, "the centerline has no end node reachable from the entry");
-  std::vector<int> branches;
-  for (int node = c.target_node; node != c.entry_node;) {
-    const int b = via.at(node);
-    branches.push_back(b);
-    const auto& ids = cl.branches[b].nodes;
-    node = ids.front() == node ? ids.back() : ids.front();
-  }
-  std::reverse(branches.begin(), branches.end());
-  c.route_branches = branches;
-  int at = c.entry_node;
-  double s = 0.0;
-  c.route_points = {cl.nodes[at].position_mm};
-  c.route_arclength = {0.0};
-  for (std::size_t k = 0; k < branches.size(); ++k) {
-    auto ids = cl.branches[branches[k]].nodes;
-    if (ids.front() != at) std::reverse(ids.begin(), ids.end());
-    for (std::size_t i = 1; i < ids.size(); ++i) {
-      const Eigen::Vector3d& p = cl.nodes[ids[i]].position_mm;
-      s += (p - c.route_points.back()).norm();
-      c.route_points.push_back(p);
-      c.route_arclength.push_back(s);
-    }
-    at = ids.back();
-    if (k + 1 < branches.size()) c.fork_arclength.push_back(s);
-  }
-}
-
-Eigen::Vector3d route_point(const PreparedCase& c, double s) {
-  const auto& a = c.route_arclength;
-  if (s <= 0) return c.route_points.front();
-  if (s >= a.back()) return c.route_points.back();
-  const std::size_t i = static_cast<std::size_t>(std::upper_bound(a.begin(), a.end(), s) - a.begin());
-  const double t = (s - a[i - 1]) / std::max(a[i] - a[i - 1], 1e-12);
-  return c.route_points[i - 1] + t * (c.route_points[i] - c.route_points[i - 1]);
-}
-
-/// The end node nearest `p`.
-int end_nearest(const Centerline& cl, const Eigen::Vector3d& p) {
-  int best = -1;
-  for (int e : cl.end_nodes())
-    if (best < 0 || (cl.nodes[e].position_mm - p).norm() < (cl.nodes[best].position_mm - p).norm()) best = e;
-  return best;
-}
 
 /// The end node of the widest branch (mean node radius) among branches that end in an end node.
 int end_of_widest_branch(const Centerline& cl) {
@@ -213,7 +127,7 @@ PreparedCase prepare_generated(const ReproduceOptions& options, Progress& progre
   c.vessel.wall = geometry::surface_from_mask(c.vessel.lumen, so);
   c.vessel.centerline = geometry::centerline_from_surface(c.vessel.wall);
   c.vessel.description = "generated paper phantom";
-  c.entry_node = end_nearest(*c.vessel.centerline, phantom.model.branches.front().axis_mm.front());
+  c.entry_node = selection::nearest_end_node(*c.vessel.centerline, phantom.model.branches.front().axis_mm.front());
   c.info = counts_json(c.vessel.wall, *c.vessel.centerline);
   c.info["source"] = "segmentation::make_paper_phantom(0.5 mm) -> segment_lumen -> surface_from_mask -> "
                      "centerline_from_surface";
@@ -302,26 +216,7 @@ PreparedCase prepare_vmtk(const fs::path& dir, Progress& progress) {
 // ---------------------------------------------------------------------------------------------
 // One configuration: insert, relax, measure.
 
-struct Tally {
-  int substeps = 0, collisions = 0, cancellations = 0, ap_events = 0, calls = 0;
-  double seconds = 0.0;
-  void add(const navigation::StepStats& s, double sec) {
-    substeps += s.substeps;
-    collisions += s.collisions;
-    cancellations += s.cancellations;
-    ap_events += s.ap_events;
-    ++calls;
-    seconds += sec;
-  }
-  void add(const Tally& t) {
-    substeps += t.substeps;
-    collisions += t.collisions;
-    cancellations += t.cancellations;
-    ap_events += t.ap_events;
-    calls += t.calls;
-    seconds += t.seconds;
-  }
-};
+using Tally = selection::NavigationTally;
 
 struct ConfigResult {
   double theta_max_deg = 0, segment_length_mm = 0;
@@ -341,10 +236,6 @@ struct ConfigResult {
 ConfigResult run_config(const PreparedCase& c, const navigation::NavigationOptions& nav_options,
                         const relax::WallDistance& wall, double theta_deg, double l_mm, const ReproduceOptions& options) {
   ConfigResult r;
-  // A fresh Navigator per configuration: a reused one carries state from the previous wire
-  // (its results then depend on the order of the grid).
-  navigation::Navigator nav(c.vessel.wall, c.vessel.lumen, c.vessel.centerline ? &*c.vessel.centerline : nullptr,
-                            nav_options);
   r.theta_max_deg = theta_deg;
   r.segment_length_mm = l_mm;
   const Centerline& cl = centerline_of(c);
@@ -359,95 +250,27 @@ ConfigResult run_config(const PreparedCase& c, const navigation::NavigationOptio
   props.tip.segments = 3;
   navigation::validate(props);
 
-  const Entry entry = entry_at_end(cl, c.entry_node);
-  const double inset = (entry.point_mm - cl.nodes[c.entry_node].position_mm).norm();
-  const double route_length = c.route_arclength.back();
-  const double goal = std::max(0.0, std::min(route_length - inset - 4.0, (options.segments - 1) * l_mm));
-  r.pushed_goal_mm = goal;
-
-  auto note_block = [&](const navigation::StepStats& s) {
-    if (s.blocked() && !r.blocked) {
-      r.blocked = true;
-      r.block_message = s.verdict.message;
-    }
-  };
-  auto push_to = [&](navigation::Guidewire& w, double depth, Tally& t) {
-    const double d = depth - w.insertion_depth_mm;
-    if (d <= 1e-9) return navigation::StepStats{};
-    const auto t0 = Clock::now();
-    auto s = nav.push(w, d);
-    t.add(s, seconds_since(t0));
-    return s;
-  };
-  auto twist = [&](navigation::Guidewire& w, double angle, Tally& t) {
-    const auto t0 = Clock::now();
-    auto s = nav.twist(w, angle);
-    t.add(s, seconds_since(t0));
-    return s;
-  };
-
-  navigation::Guidewire wire = navigation::make_guidewire(props, entry.point_mm, entry.direction, 0.0);
-  {
-    const auto t0 = Clock::now();
-    auto s = nav.settle(wire);
-    r.kept.add(s, seconds_since(t0));
-    note_block(s);
-  }
-  // Push to each fork of the route, twist the tip toward the next branch, push on.
-  for (std::size_t k = 0; k < c.fork_arclength.size(); ++k) {
-    const double fork_depth = c.fork_arclength[k] - inset;
-    const double at = fork_depth - 3.0;
-    if (at >= goal) break;
-    note_block(push_to(wire, at, r.kept));
-    const int next_branch = c.route_branches[k + 1];
-    const Eigen::Vector3d aim = route_point(c, c.fork_arclength[k] + 5.0);
-    const double probe = std::min(goal, fork_depth + std::max(8.0, 3.0 * l_mm));
-    const double twist_star = navigation::twist_toward(wire, aim - wire.joint_positions_mm.back());
-    // Twist toward the branch, then neighbours of that twist, as a physician would; the first
-    // that leads the tip into the next branch wins. Otherwise the one whose tip ends nearest the
-    // route is kept and the wire goes where it goes.
-    std::optional<navigation::Guidewire> best;
-    std::optional<Tally> best_tally;
-    navigation::StepStats best_block;
-    double best_score = std::numeric_limits<double>::infinity(), best_angle = twist_star;
-    bool found = false;
-    for (double offset_deg : {0.0, 45.0, -45.0, 90.0, -90.0, 180.0}) {
-      navigation::Guidewire w = wire;
-      Tally t;
-      const double angle = twist_star + offset_deg * kDeg;
-      auto s1 = twist(w, angle, t);
-      auto s2 = push_to(w, probe, t);
-      const bool clear = !s1.blocked() && !s2.blocked();
-      const Eigen::Vector3d& tip = w.joint_positions_mm.back();
-      const bool ok = clear && nearest_point(cl, tip).branch == next_branch;
-      const double score = (tip - route_point(c, inset + w.insertion_depth_mm)).norm() + (clear ? 0.0 : 1e3);
-      if (ok || score < best_score) {
-        if (best) r.all.add(*best_tally);
-        best = std::move(w);
-        best_tally = t;
-        best_block = s1.blocked() ? s1 : s2;
-        best_score = ok ? -1.0 : score;
-        best_angle = angle;
-      } else {
-        r.all.add(t);  // tried and discarded: still counts for the timings
-      }
-      if (ok) {
-        found = true;
-        break;
-      }
-    }
-    wire = std::move(*best);
-    r.kept.add(*best_tally);
-    note_block(best_block);
-    r.twists_deg.push_back(best_angle / kDeg);
-    if (!found) break;
-    ++r.forks_passed;
-  }
-  note_block(push_to(wire, goal, r.kept));
-  r.all.add(r.kept);
+  // Push to each fork of the route, twist the tip toward the next branch (nearby twists when
+  // that does not lead in), push on: selection::run_trial, twisting 3 mm before each fork.
+  selection::TrialOptions trial_options;
+  trial_options.twist_before_fork_mm = {3.0};
+  trial_options.navigation = nav_options;
+  trial_options.relax = false;  // relaxed below, timed on its own
+  const selection::VesselRef vessel{&c.vessel.wall, &c.vessel.lumen, &cl};
+  const selection::TrialResult trial = selection::run_trial(vessel, c.route, entry_at_end(cl, c.entry_node), props, wall, trial_options);
+  r.pushed_goal_mm = trial.goal_depth_mm;
+  r.blocked = trial.blocked;
+  r.block_message = trial.verdict.message;
+  r.forks_passed = trial.forks_passed;
+  for (double a : trial.twists_rad) r.twists_deg.push_back(a / kDeg);
+  r.kept = trial.kept;
+  r.all = trial.all;
+  const navigation::Guidewire& wire = trial.before;
   r.before = wire;
-  r.reached_target_branch = nearest_point(cl, wire.joint_positions_mm.back()).branch == c.route_branches.back();
+  r.reached_target_branch = nearest_point(cl, wire.joint_positions_mm.back()).branch == c.route.branches.back();
 
+  // Timed on a fresh navigator (a reused one carries state from the previous wire).
+  navigation::Navigator nav(c.vessel.wall, c.vessel.lumen, &cl, nav_options);
   // Collision-detection cost: the exact test of every segment past P0, repeated.
   const int reps = options.quick ? 5 : 50;
   const int first_seg = navigation::first_inside_segment(wire);
@@ -798,22 +621,28 @@ ordered_json run_reproduce(const ReproduceOptions& options, StagedOutput& out, P
                                        : prepare_vmtk(options.data_dir / "vmtk-aorta", progress);
     }
     PreparedCase& c = *prepared;
-    plan_route(c);
     const Centerline& cl = centerline_of(c);
+    // To the end node farthest along the graph: the longest path a wire pushed from the entry
+    // can follow, through the main vessel rather than a short side branch.
+    try {
+      c.route = selection::plan_route(cl, c.entry_node, selection::Target{});
+    } catch (const InvalidInputError& e) {
+      throw InvalidInputError(c.name, e.what());
+    }
     ordered_json route = ordered_json::array();
-    for (int b : c.route_branches) route.push_back(b);
+    for (int b : c.route.branches) route.push_back(b);
     c.info["route"] = {{"entry_node", c.entry_node},
                        {"entry_mm", to_json(cl.nodes[c.entry_node].position_mm)},
-                       {"target_node", c.target_node},
-                       {"target_mm", to_json(cl.nodes[c.target_node].position_mm)},
+                       {"target_node", c.route.target_node},
+                       {"target_mm", to_json(cl.nodes[c.route.target_node].position_mm)},
                        {"branches", route},
-                       {"length_mm", c.route_arclength.back()},
-                       {"forks_at_mm", c.fork_arclength}};
+                       {"length_mm", c.route.length_mm()},
+                       {"forks_at_mm", c.route.fork_arclength_mm}};
 
     progress.begin(c.name + ": " + std::to_string(options.theta_max_deg.size() * options.segment_length_mm.size()) +
                    " insertions + relaxations");
     navigation::NavigationOptions nav_options;
-    nav_options.target_branch = c.route_branches.back();
+    nav_options.target_branch = c.route.branches.back();
     const relax::MeshWallDistance wall(c.vessel.wall, relax::MeshSign::FaceNormals);
     std::vector<ConfigResult> results;
     for (double theta : options.theta_max_deg)

@@ -76,9 +76,11 @@ bool KktSystem::factorize() {
   // A tiny or non-finite pivot means the step would be garbage.
   const auto* d = static_cast<const double*>(factor_->x);
   const auto* lp = static_cast<const int*>(factor_->p);
+  negative_pivots_ = 0;
   for (int j = 0; j < size_; ++j) {
     const double dj = d[lp[j]];
     if (!std::isfinite(dj) || dj == 0.0) return false;
+    negative_pivots_ += dj < 0 ? 1 : 0;
   }
   return true;
 }

@@ -32,6 +32,10 @@ class KktSystem {
   }
   /// Numeric LDL^T of the current values. False when CHOLMOD reports a zero pivot or an error.
   bool factorize();
+  /// Negative pivots of the last successful factorisation (its inertia: a quasi-definite KKT
+  /// matrix with m constraint rows has exactly m when the Hessian is positive definite on the
+  /// constraints' null space).
+  int negative_pivots() const { return negative_pivots_; }
   /// x = K^{-1} b with `refinement_steps` steps of iterative refinement against K + diag(shift)
   /// (the unregularised matrix: shift undoes the -eps put on the constraint diagonal).
   void solve(const std::vector<double>& b, std::vector<double>& x, const std::vector<double>& shift,
@@ -44,6 +48,7 @@ class KktSystem {
 
   int size_ = 0;
   int band_ = 0;
+  int negative_pivots_ = 0;
   std::vector<std::int32_t> lookup_;  // (col, col - row) -> index into values_
   cholmod_common common_{};
   cholmod_sparse* matrix_ = nullptr;

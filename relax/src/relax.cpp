@@ -369,11 +369,22 @@ class Solver {
       double phi = 0;
       bool accepted = false, converged = false;
       double alpha = 0;
+      bool undamped_tried = false;
       for (int retry = 0; retry < 6 && !accepted && !converged; ++retry) {
         phi = merit(es, ws, nullptr);  // mu may have changed
         assemble(P, es, tau);
         ++factorizations_;
-        if (!kkt_->factorize()) {
+        bool factored = kkt_->factorize();
+        // Inertia correction (as IPOPT): the model keeps the length curvature under compression
+        // and may be indefinite; the Newton step is a descent direction only when the Hessian is
+        // positive definite on the linearised lengths, i.e. exactly n negative pivots.
+        while (factored && kkt_->negative_pivots() != n && tau < 1e6 * h_scale_) {
+          tau = std::max(8.0 * tau, 1e-6 * h_scale_);
+          assemble(P, es, tau);
+          ++factorizations_;
+          factored = kkt_->factorize();
+        }
+        if (!factored) {
           tau = std::max(tau * 100, 1e-6 * h_scale_);
           continue;
         }
@@ -385,6 +396,7 @@ class Solver {
           continue;
         }
         double move = 0, slope = 0;
+        last_slope_ = 0;
         step_.resize(n);
         for (int b = 0; b < n; ++b) {
           step_[b] = Vec3(sol_[kBlock * b], sol_[kBlock * b + 1], sol_[kBlock * b + 2]);
@@ -392,8 +404,16 @@ class Solver {
           slope += grad_[b].dot(step_[b]);
         }
         last_step = move;
+        last_slope_ = slope;
         // A step below the tolerance solves the barrier problem as well as the optimality error
         // can tell (it stalls at rounding level on long chains): next mu, or done at the floor.
+        // Not when Levenberg damping made it small: then once more with the damping reset.
+        if (feasible && move <= step_tol_ && tau > 1e3 * tau_min && !undamped_tried) {
+          undamped_tried = true;
+          tau = tau_min;
+          --retry;
+          continue;
+        }
         if (feasible && move <= step_tol_) {
           if (mu_ > mu_min) {
             decrease_mu();
@@ -406,9 +426,10 @@ class Solver {
         const bool at_floor = feasible && mu_ <= mu_min;
         // Step length: the cap on a joint's move and the fraction to the boundary of the
         // linearised barrier constraints.
-        const double max_step = o_.max_step_mm > 0 ? o_.max_step_mm : 0.5 * pb_.l;
+        const double max_step = o_.max_step_mm > 0 ? o_.max_step_mm : 4.0 * pb_.l;
         double a_max = move > max_step ? max_step / move : 1.0;
         const double ftb = std::max(0.99, 1.0 - mu_ / e_scale_);
+        ftb_ = ftb;
         for (int k = 0; k < kKinds; ++k)
           for (int b = 0; b < n; ++b) {
             const Con& c = cons_[k][b];
@@ -422,9 +443,20 @@ class Solver {
           exact_energy(pb_, trial, true, es_t);
           eval_walls(pb_, wall_, trial, ws_t);
           if (!admissible(es_t, ws_t)) {
-            // A step along curved walls leaves the lumen at second order: project it back
-            // (what the linear model meant) before giving up the step length.
+            // A step along curved walls leaves the lumen at second order: bring it back (what the
+            // linear model meant) before giving up the step length. First the local correction
+            // (no factorisation): the joints that lost more slack than predicted are moved back
+            // along the wall; only when that is not enough, the projection (refactorised).
             bool ok = false;
+            follow_wall(trial, alpha, local_);
+            exact_energy(pb_, local_, true, es_l_);
+            eval_walls(pb_, wall_, local_, ws_l_);
+            if (admissible(es_l_, ws_l_)) {
+              trial.swap(local_);
+              std::swap(es_t, es_l_);
+              std::swap(ws_t, ws_l_);
+              ok = true;
+            }
             for (int round = 0; round < 2 && !ok; ++round) {
               if (!project(P, ws, alpha, ftb, trial, es_t, ws_t)) break;
               ok = admissible(es_t, ws_t);
@@ -470,9 +502,9 @@ class Solver {
         }
       }
       if (debug_)
-        std::fprintf(stderr, "it %d E %.12g mu %.3g step %.3g alpha %.3g tau %.3g acc %d feas %d err %.3g\n", iterations,
+        std::fprintf(stderr, "it %d E %.12g mu %.3g step %.3g alpha %.3g tau %.3g acc %d feas %d err %.3g slope %.3g\n", iterations,
                      es.total(), mu_ / e_scale_, last_step, alpha, tau, accepted ? 1 : 0, feasible ? 1 : 0,
-                     feasible ? barrier_error(P, es) : -1.0);
+                     feasible ? barrier_error(P, es) : -1.0, last_slope_ / e_scale_);
       if (converged) {
         status = RelaxStatus::Converged;
         break;
@@ -787,11 +819,14 @@ class Solver {
             if (blk[a] >= 0 && blk[c] >= 0) addH(blk[a], blk[c], w * C[a].transpose() * C[c]);
       }
     }
-    // Length constraints: curvature under tension only (keeps H positive definite).
+    // Length constraints: their curvature nu / l under tension and under compression. Dropping
+    // the compressed ones (a psd model) makes Newton linearly convergent on a wire pushed along a
+    // wall; an indefinite model that gives no descent is caught by the line search (Levenberg
+    // retry).
     for (int b = 0; b < n; ++b) {
-      const double w = std::max(0.0, nu_[b]) / pb_.l;
+      const double w = nu_[b] / pb_.l;
       addH(b, b, Mat3::Identity() * (w + tau));
-      if (w > 0 && b >= 1) {
+      if (w != 0 && b >= 1) {
         addH(b - 1, b - 1, Mat3::Identity() * w);
         addH(b - 1, b, -Mat3::Identity() * w);
       }
@@ -854,6 +889,14 @@ class Solver {
     const int n = pb_.n, f = pb_.f;
     std::vector<Vec3> Q = P;
     for (int b = 0; b < n; ++b) Q[f + 1 + b] += alpha * step_[b];
+    // Exact lengths first, and the corrections measured there: a long step that turns a stretch
+    // of the chain (the wire sliding along a bent vessel) moves its far joints along straight
+    // lines in P + alpha dx, but along arcs once each segment is re-laid with its new direction.
+    // Residuals taken at the straight-line point would be those of a configuration far off the
+    // one tried.
+    std::vector<Vec3> T;
+    reproject(Q, T);
+    Q.swap(T);
     if (o_.second_order_correction) {
       for (int round = 0; round < 2; ++round) {
         std::vector<double> rhs(size_, 0.0);
@@ -888,9 +931,11 @@ class Solver {
         if (!any) break;
         kkt_->solve(rhs, corr_, shift_, 0);
         for (int b = 0; b < n; ++b) Q[f + 1 + b] += Vec3(corr_[kBlock * b], corr_[kBlock * b + 1], corr_[kBlock * b + 2]);
+        reproject(Q, T);
+        Q.swap(T);
       }
     }
-    reproject(Q, out);
+    out.swap(Q);
   }
 
   // Moves the trial `T` (exactly evaluated in es_t, ws_t) so that every wall, segment and bend
@@ -970,6 +1015,39 @@ class Solver {
     return true;
   }
 
+  // Local wall correction of a trial `T` with exact lengths: joint by joint from the fixed end,
+  // each joint is placed at distance l from its (already placed) predecessor toward its trial
+  // position and, when its wall value is worse than the linear model predicted for the step
+  // `alpha` (a straight step along a curved wall leaves it at second order), moved on that sphere
+  // along the wall gradient back to the predicted value (1-D Newton, at most 4 wall evaluations).
+  // Lengths stay exact; joints not in violation keep their trial position unless a predecessor
+  // moved.
+  void follow_wall(const std::vector<Vec3>& T, double alpha, std::vector<Vec3>& out) const {
+    const int n = pb_.n, f = pb_.f;
+    out = T;
+    for (int b = 0; b < n; ++b) {
+      const int j = f + 1 + b;
+      Vec3 e = T[j] - out[j - 1];
+      if (!(e.norm() > 1e-12 * pb_.l)) e = out[j - 1] - out[j - 2];
+      Vec3 u = e.normalized();
+      out[j] = out[j - 1] + pb_.l * u;
+      const Con& c = cons_[kW][b];
+      if (!c.present || c.penalty) continue;
+      const double s = c.slack();
+      const double target = c.bound - std::max(s - alpha * lin_change(c, b), (1 - ftb_) * s);
+      for (int it = 0; it < 4; ++it) {
+        Vec3 g;
+        const double v = wall_.evaluate(out[j], &g) + pb_.r;
+        if (!(v > target)) break;
+        const Vec3 gt = g - g.dot(u) * u;  // along the sphere of radius l around the predecessor
+        const double g2 = gt.squaredNorm();
+        if (!(g2 > 1e-6)) break;
+        u = (out[j] - (v - target) * gt / g2 - out[j - 1]).normalized();
+        out[j] = out[j - 1] + pb_.l * u;
+      }
+    }
+  }
+
   // Exact lengths: each segment keeps its new direction and gets length l, from the fixed end on.
   void reproject(const std::vector<Vec3>& Q, std::vector<Vec3>& out) const {
     out = Q;
@@ -998,6 +1076,11 @@ class Solver {
   double mu_ = 0, rho_ = 0;
   double h_scale_ = 1, e_scale_ = 1, eps_ = 1e-10;
   int factorizations_ = 0;
+  double ftb_ = 0.99;            // fraction to the boundary of the current step
+  double last_slope_ = 0;        // merit slope of the last Newton step (debug output)
+  std::vector<Vec3> local_;     // follow_wall's trial and its exact evaluation
+  ExactState es_l_;
+  WallState ws_l_;
   bool start_feasible_ = false;
   bool debug_ = std::getenv("GWSIM_RELAX_DEBUG") != nullptr;
 };
@@ -1126,6 +1209,7 @@ RelaxResult relax(const navigation::Guidewire& input, const WallDistance& wall, 
     Solver solver(pb, wall, options, max_iter, step_tol);
     res.status = solver.run(P, res.iterations, res.factorizations, res.last_step_mm);
     res.active_constraints = solver.active_count();
+    res.start_feasible = solver.start_feasible();
     // Angles from the relaxed positions; the sheath part keeps its input angles exactly.
     std::vector<Eigen::Vector2d> angles = navigation::angles_from_positions(res.wire, P);
     for (int i = 0; i < pb.f; ++i) angles[i] = input.joint_angles_rad[i];

@@ -208,6 +208,7 @@ struct CenterlineWallDistance::Impl {
     double radius = 0;
     Eigen::Vector3d diff{0, 0, 0};
     Eigen::Vector3d axis{0, 0, 0};  // unit segment direction when the nearest point is interior
+    Eigen::Vector3d radius_gradient{0, 0, 0};  // d radius / d p (a tapering segment, interior)
     bool interior = false;
   };
 
@@ -249,7 +250,10 @@ struct CenterlineWallDistance::Impl {
     out.dist = std::sqrt(best2);
     out.radius = (1 - best_t) * g.r0 + best_t * g.r1;
     out.interior = best_t > 0 && best_t < 1 && g.inv_len2 > 0;
-    if (out.interior) out.axis = g.e * std::sqrt(g.inv_len2);
+    if (out.interior) {
+      out.axis = g.e * std::sqrt(g.inv_len2);
+      out.radius_gradient = (g.r1 - g.r0) * g.inv_len2 * g.e;
+    }
     return true;
   }
 };
@@ -268,7 +272,10 @@ CenterlineWallDistance& CenterlineWallDistance::operator=(CenterlineWallDistance
 double CenterlineWallDistance::evaluate(const Eigen::Vector3d& p, Eigen::Vector3d* gradient) const {
   Impl::Near n;
   if (impl_->nearest(p, n)) {
-    if (gradient) *gradient = n.dist > 1e-12 ? Eigen::Vector3d(n.diff / n.dist) : Eigen::Vector3d::Zero();
+    // The radius term: the interpolated radius varies with the nearest axis point's parameter
+    // (a tapering segment); without it the gradient is wrong along a stenosis.
+    if (gradient)
+      *gradient = (n.dist > 1e-12 ? Eigen::Vector3d(n.diff / n.dist) : Eigen::Vector3d::Zero()) - n.radius_gradient;
     return n.dist - n.radius;
   }
   const CenterlinePoint c = impl_->index.nearest(p);

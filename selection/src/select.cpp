@@ -117,6 +117,7 @@ WireRecord make_record(const Sweep& sweep, const Job& job, const Route& route, c
   r.relax_energy_after_nmm = t.relaxed.energy_after_nmm;
   r.relax_status = t.unsuitable_at_once ? "not run" : relax::to_string(t.relaxed.status);
   r.relax_iterations = t.relaxed.iterations;
+  r.relax_start_feasible = t.unsuitable_at_once || t.relaxed.start_feasible;
   r.wall_contacts = t.wall_contacts;
   r.collisions = t.kept.collisions;
   r.cancellations = t.kept.cancellations;
@@ -182,6 +183,7 @@ ordered_json record_json(const WireRecord& r, bool with_polylines) {
   j["relax_energy_after_nmm"] = r.relax_energy_after_nmm;
   j["relax_status"] = r.relax_status;
   j["relax_iterations"] = r.relax_iterations;
+  j["relax_start_feasible"] = r.relax_start_feasible;
   j["wall_contacts"] = r.wall_contacts;
   j["collisions"] = r.collisions;
   j["cancellations"] = r.cancellations;
@@ -252,6 +254,7 @@ WireRecord record_from_json(const json& j) {
   r.relax_energy_after_nmm = j.at("relax_energy_after_nmm").get<double>();
   r.relax_status = j.at("relax_status").get<std::string>();
   r.relax_iterations = j.at("relax_iterations").get<int>();
+  r.relax_start_feasible = j.at("relax_start_feasible").get<bool>();
   r.wall_contacts = j.at("wall_contacts").get<int>();
   r.collisions = j.at("collisions").get<int>();
   r.cancellations = j.at("cancellations").get<int>();

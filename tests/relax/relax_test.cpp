@@ -223,3 +223,27 @@ TEST(Relax, CenterlineAndMeshWallDistancesAgreeWithTube) {
       }
     }
 }
+
+TEST(Relax, CenterlineWallDistanceGradientFollowsATaper) {
+  // A straight tube whose radius shrinks from 3 to 1.5 mm over 30 mm (a stenosis-like taper): the
+  // gradient must be that of the value, radius slope included (central differences).
+  segmentation::TubeBranch b;
+  for (int i = 0; i <= 30; ++i) {
+    b.axis_mm.push_back(Vector3d(0, 0, i));
+    b.radius_mm.push_back(3.0 - 0.05 * i);
+  }
+  const relax::CenterlineWallDistance wall(segmentation::TubeModel{{b}}.centerline());
+  for (double z : {5.3, 12.7, 21.1})
+    for (double x : {-1.0, 0.4, 1.2}) {
+      const Vector3d p(x, 0.3, z);
+      Vector3d g;
+      wall.evaluate(p, &g);
+      for (int a = 0; a < 3; ++a) {
+        Vector3d hp = p, hm = p;
+        hp(a) += 1e-6;
+        hm(a) -= 1e-6;
+        EXPECT_NEAR(g(a), (wall.signed_distance_mm(hp) - wall.signed_distance_mm(hm)) / 2e-6, 1e-6) << "axis " << a;
+      }
+      EXPECT_GT(g.z(), 0.04);  // narrowing toward +z: the wall comes nearer along +z
+    }
+}

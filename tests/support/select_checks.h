@@ -71,7 +71,12 @@ inline int expect_consistent_report(const std::filesystem::path& out, double tol
       }
       EXPECT_LE(r["reached_depth_mm"].get<double>(), r["goal_depth_mm"].get<double>() + 1e-6);
       if (!unsuitable) {
-        EXPECT_LE(r["relax_energy_after_nmm"].get<double>(), r["relax_energy_before_nmm"].get<double>() * (1 + 1e-9) + 1e-12);
+        // Relaxation never raises the energy of a wire that was inside the lumen; one that was
+        // not (a blocked push can leave the wire a hair closer than r by the relaxation's wall
+        // distance) is first restored, which may.
+        if (r["relax_start_feasible"].get<bool>())
+          EXPECT_LE(r["relax_energy_after_nmm"].get<double>(), r["relax_energy_before_nmm"].get<double>() * (1 + 1e-9) + 1e-12);
+        EXPECT_NE(r["relax_status"].get<std::string>(), "");
         EXPECT_GE(r["mean_deviation_mm"].get<double>(), 0.0);
         EXPECT_LE(r["mean_deviation_mm"].get<double>(), r["max_deviation_mm"].get<double>() + 1e-12);
       }

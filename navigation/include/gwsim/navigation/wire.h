@@ -51,8 +51,10 @@ struct TipProperties {
 /// whose values are not in the available text). Carried here, not used by navigation.
 struct HomeSpringParameters {
   double home_spring_stiffness = 1.0;  ///< spring between a joint and its zero-bending position (N/mm)
-  double damping = 0.5;                ///< velocity damping per iteration, 0..1
-  double time_step_s = 1e-3;           ///< integration step (s)
+  double damping = 0.5;                ///< velocity damping per iteration, 0..1 (for an explicit dynamic
+                                       ///< integration; relax::relax, a static solver, does not use it)
+  double time_step_s = 1e-3;           ///< integration step (s) (dynamic integration only; not used by
+                                       ///< relax::relax)
   int max_iterations = 2000;           ///< iteration cap of the relaxation
   double tolerance_mm = 1e-3;          ///< stop when no joint moves more than this per iteration (mm)
 };

@@ -36,9 +36,11 @@
 // Each iteration factorises one KKT matrix
 //     [ H + sum (z/s) a a^T    A_L^T ] [ dp ]   [ -grad phi_mu ]
 //     [ A_L                    -eps  ] [ nu ] = [ -c_L         ]
-// H = Hessian of E (exact, positive semidefinite) + length curvature under tension (nu >= 0) +
-// z-weighted psd wall curvature (WallDistance::hessian) and bend curvature + a Levenberg term;
-// A_L = the linearised segment lengths. Unknowns are interleaved per joint ([p_j, nu_j]) so the
+// H = Hessian of E (exact, positive semidefinite) + length curvature nu / l (either sign) +
+// z-weighted psd wall curvature (WallDistance::hessian) and bend curvature + a Levenberg term
+// tau I; A_L = the linearised segment lengths. H may be indefinite (compressed segments): as in
+// IPOPT, tau is raised until the factorisation has the inertia of a Hessian positive definite
+// on the linearised lengths (exactly one negative pivot per length row). Unknowns are interleaved per joint ([p_j, nu_j]) so the
 // matrix is banded along the chain; CHOLMOD factorises it as LDL^T (simplicial, natural order,
 // quasi-definite, symbolic analysis once per call) with one step of iterative refinement.
 // mu follows IPOPT's monotone rule: start 1e-4 e_s, e_s = (k + k_h l^2), and once the barrier
@@ -46,16 +48,21 @@
 // step tolerance, mu <- max(1e-11 e_s, min(mu / 5, mu^1.5)). The multipliers take the fraction-
 // to-the-boundary step and stay within 1e10 of mu / slack.
 // Line search on phi_mu (Armijo), from the largest step that keeps the linearised slacks >= 1% of
-// theirs and moves no joint more than max_step_mm: the trial gets two second-order corrections
-// with the same factorisation (length residuals, and the residuals of the strongly weighted
-// constraints at the trial point), then every segment is re-projected to length l along its new
-// direction (lengths exact by construction). A trial is admissible only when every free joint,
+// theirs and moves no joint more than max_step_mm (4 l): every segment of x + alpha dx is first
+// re-laid at length l along its new direction (so a turning stretch of chain moves along arcs,
+// not straight lines), then gets a second-order correction with the same factorisation (the
+// residuals of the strongly weighted constraints at that trial point) and is re-laid again
+// (lengths exact by construction). A trial is admissible only when every free joint,
 // every free segment (its maximum, found as for S, whether S is in the model or not) and every
 // bend is strictly inside its bound; an inadmissible trial (a joint sliding along a curved wall
-// leaves the lumen at second order) is projected back once or twice (one Newton step on the
-// violated constraints linearised at the trial point, weighted far above the model, refactorised)
-// before the step is halved. Converged when mu is at its floor and the Newton step moves no joint
-// more than the step tolerance (or no step is acceptable at rounding level). The result is the
+// leaves the lumen at second order) is first corrected locally: joint by joint from the fixed
+// end, a joint whose wall value is worse than the linear model predicted is moved on the sphere
+// of radius l around its predecessor along the wall gradient back to the predicted value (no
+// factorisation; lengths stay exact). Only when that trial is still inadmissible is it projected
+// back once or twice (one Newton step on the violated constraints linearised at the trial point,
+// weighted far above the model, refactorised) before the step is halved. Converged when mu is at
+// its floor and the undamped Newton step moves no joint more than the step tolerance (or no step
+// is acceptable at rounding level). The result is the
 // lowest-energy feasible iterate, so a start that is already optimal does not come back worse.
 // Inside the lumen the energy of the result never exceeds the start's; contacts end mu / z (about
 // 1e-9 mm) inside their bound.
@@ -152,7 +159,8 @@ class MeshWallDistance final : public WallDistance {
 /// centerline point, radius interpolated from the nodes. Points within 1.25 max radius of the
 /// centerline are answered from a uniform grid of segments, farther ones by
 /// geometry::CenterlineIndex. Exact for a
-/// constant-radius tube; the gradient ignores the radius slope of tapering vessels.
+/// constant-radius tube; the gradient includes the radius slope along tapering segments (the
+/// Hessian ignores it).
 class CenterlineWallDistance final : public WallDistance {
  public:
   /// Throws InvalidInputError for a centerline without branches or with a radius <= 0.
@@ -179,7 +187,7 @@ struct RelaxOptions {
   double wall_tolerance_mm = 1e-5;     ///< accepted approach past r to the wall (mm); the barrier keeps
                                        ///< contacts within half of it
   double angle_tolerance_rad = 1e-9;   ///< accepted bend past theta_max (rad)
-  double max_step_mm = -1.0;           ///< cap on one step's largest joint move; < 0: l / 2
+  double max_step_mm = -1.0;           ///< cap on one step's largest joint move; < 0: 4 l
   int max_active_set_iterations = 10;  ///< unused since the interior-point solver (kept for compatibility)
   int max_line_search_steps = 12;      ///< step halvings before a Levenberg retry
   bool second_order_correction = true; ///< correct trials with their length / strong-constraint residuals
@@ -209,6 +217,9 @@ struct RelaxResult {
   double max_length_error = 0.0;           ///< max over segments of ||p_{i+1} - p_i| - l| / l
   double last_step_mm = 0.0;               ///< largest joint move of the last full step
   double time_ms = 0.0;                    ///< wall-clock time of relax()
+  /// The input was inside the lumen and within theta_max (to the tolerances). When it was not,
+  /// restoring it may raise the energy (see the file comment); when it was, energy_after <= before.
+  bool start_feasible = true;
 };
 
 /// Relaxes `wire` with home springs inside the lumen described by `wall` (paper section 1.5).

@@ -97,6 +97,7 @@ struct WireRecord {
   double bending_before_nmm = 0, bending_after_nmm = 0;
   double relax_energy_before_nmm = 0, relax_energy_after_nmm = 0;
   std::string relax_status;
+  bool relax_start_feasible = true;    ///< false: the relaxation first had to restore the wire (energy may rise)
   int relax_iterations = 0;
   int wall_contacts = 0, collisions = 0, cancellations = 0, ap_events = 0, substeps = 0;
   double run_time_s = 0;               ///< the only field that varies from run to run
