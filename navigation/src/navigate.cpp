@@ -530,7 +530,8 @@ struct Navigator::Impl {
         return false;
       }
       ++st.cancellations;
-      if (c.used_ap) ++st.ap_events, st.ap_joints_moved += c.ap_joints_moved;
+      st.cancelled_segments.push_back(i);
+      if (c.used_ap) ++st.ap_events, st.ap_joints_moved += c.ap_joints_moved, st.ap_segments.push_back(i);
     }
     relax_imprints(w);
     if (opt.recover_tip_shape && w.properties.tip.shape != TipShape::Straight) st.tip_recoveries += recover_tip(w);

@@ -87,6 +87,8 @@ void add(StepStats& into, const StepStats& s) {
   into.ap_events += s.ap_events;
   into.ap_joints_moved += s.ap_joints_moved;
   into.tip_recoveries += s.tip_recoveries;
+  into.cancelled_segments.insert(into.cancelled_segments.end(), s.cancelled_segments.begin(), s.cancelled_segments.end());
+  into.ap_segments.insert(into.ap_segments.end(), s.ap_segments.begin(), s.ap_segments.end());
   into.limit_reached = into.limit_reached || s.limit_reached;
   if (s.verdict.blocked && !into.verdict.blocked) into.verdict = s.verdict;
 }

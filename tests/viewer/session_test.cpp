@@ -8,6 +8,8 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+
 #include "test_support.h"
 #include "tube_mesh.h"
 
@@ -188,6 +190,15 @@ TEST(ViewerSession, DeadEndGivesABlockedVerdictNamingTheSegment) {
   EXPECT_GE(t.detection_ms, 0.0);
   EXPECT_LE(t.detection_ms + t.cancellation_ms, t.total_ms + 1e-6);
   EXPECT_GT(s.total_collisions(), 0);
+  // The events to highlight: one entry per cancellation, AP ones among them, all on the wire.
+  EXPECT_EQ(static_cast<int>(st.cancelled_segments.size()), st.cancellations);
+  EXPECT_EQ(static_cast<int>(st.ap_segments.size()), st.ap_events);
+  for (int i : st.cancelled_segments) {
+    EXPECT_GE(i, 0);
+    EXPECT_LT(i, s.wire().segment_count());
+  }
+  for (int i : st.ap_segments)
+    EXPECT_NE(std::find(st.cancelled_segments.begin(), st.cancelled_segments.end(), i), st.cancelled_segments.end());
   // Reset: a fresh wire, a fresh record.
   s.reset();
   EXPECT_EQ(s.wire().insertion_depth_mm, 0.0);

@@ -177,6 +177,16 @@ struct ViewerWindow::Impl {
       for (int i = 0; i < n; ++i)
         if (c[i]) sw.segment_colours[i] = {1.0, 0.55, 0.0};
     }
+    // The last action's events: cancelled collisions cyan, those that needed angular
+    // propagation yellow, the blocked segment magenta (the wire after a motion only: the
+    // relaxed wire has moved away from where they happened).
+    if (!session.showing_relaxed()) {
+      const auto& st = session.last_stats();
+      for (int i : st.cancelled_segments)
+        if (i >= 0 && i < n) sw.segment_colours[i] = {0.0, 0.85, 0.95};
+      for (int i : st.ap_segments)
+        if (i >= 0 && i < n) sw.segment_colours[i] = {1.0, 0.9, 0.0};
+    }
     const auto& v = session.last_verdict();
     if (v.blocked && v.segment >= 0 && v.segment < n) sw.segment_colours[v.segment] = {1.0, 0.0, 1.0};
     renderer->set_wires({sw});
@@ -349,6 +359,13 @@ struct ViewerWindow::Impl {
       ImGui::SameLine();
       if (ImGui::Button(colouring == WireColouring::Energy ? "colour: energy" : "colour: contact"))
         act(Action::ToggleColouring);
+      ImGui::TextColored(ImVec4(0.0f, 0.85f, 0.95f, 1.0f), "cancelled");
+      ImGui::SameLine();
+      ImGui::TextColored(ImVec4(1.0f, 0.9f, 0.0f, 1.0f), "AP");
+      ImGui::SameLine();
+      ImGui::TextColored(ImVec4(1.0f, 0.0f, 1.0f, 1.0f), "blocked");
+      ImGui::SameLine();
+      ImGui::TextUnformatted("(last action)");
       if (session.vessel().centerline) {
         const auto ends = session.vessel().centerline->end_nodes();
         if (!ends.empty()) {

@@ -118,6 +118,11 @@ struct StepStats {
   int ap_joints_moved = 0;
   int tip_recoveries = 0;        ///< tip joints moved toward rest
   bool limit_reached = false;    ///< push beyond the wire length / pull out of the vessel: stopped there
+  /// Segments whose collision was cancelled, in the order it happened (a segment may repeat over
+  /// sub-steps), and those of them whose cancellation needed angular propagation: for
+  /// highlighting the events (gwsim view).
+  std::vector<int> cancelled_segments;
+  std::vector<int> ap_segments;
   double detection_ms = 0.0;     ///< wall-clock time in collision detection (for live read-outs, not results)
   double cancellation_ms = 0.0;  ///< wall-clock time in collision cancellation, AP included
   BlockedVerdict verdict;        ///< blocked: the wire stays at the last valid sub-step
