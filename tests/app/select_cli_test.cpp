@@ -14,6 +14,7 @@
 
 #include <unistd.h>
 
+#include <cstdlib>
 #include <fstream>
 #include <numbers>
 #include <regex>
@@ -51,7 +52,15 @@ CaseFiles write_case(const segmentation::TubeModel& model, const fs::path& dir) 
 
 // Written once per process, outside the tests' scratch folders (which each test empties).
 fs::path fixture_dir(const std::string& name) {
-  const fs::path dir = fs::temp_directory_path() / "gwsim-tests" / ("select-cli-" + name + "-" + std::to_string(::getpid()));
+  static const fs::path root = [] {
+    const fs::path r = fs::temp_directory_path() / "gwsim-tests" / ("select-cli-fixtures-" + std::to_string(::getpid()));
+    std::atexit([] {
+      std::error_code ec;
+      fs::remove_all(fs::temp_directory_path() / "gwsim-tests" / ("select-cli-fixtures-" + std::to_string(::getpid())), ec);
+    });
+    return r;
+  }();
+  const fs::path dir = root / name;
   fs::remove_all(dir);
   return dir;
 }
