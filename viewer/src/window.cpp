@@ -443,7 +443,7 @@ struct ViewerWindow::Impl {
     renderer->draw(scene_view(), gl_viewport(scene_rect()), d);
     render::FluoroscopyOptions f;
     f.zoom = fluoro_zoom;
-    f.downsample = 2;  // half-resolution sums: 60 fps on llvmpipe at 1024 x 768 (the image is soft anyway)
+    f.downsample = 3;  // sums at a third of the resolution: 60 fps on llvmpipe at 1024 x 768 (an X-ray image is soft)
     renderer->draw_fluoroscopy(fluoro_view(), gl_viewport(fluoro_rect()), f);
   }
 
