@@ -261,15 +261,19 @@ void render_record(const fs::path& path, const selection::SelectionCase& c, cons
   render::Scene scene;
   scene.meshes.push_back({c.wall, {0.85, 0.25, 0.25}, 0.25});
   scene.centerlines.push_back({c.centerline, {0.2, 0.4, 0.9}, 1.5});
-  if (!r.wire_before_mm.empty()) {
-    render::SceneWire before;
-    before.joints_mm = r.wire_before_mm;
-    before.radius_mm = std::max(0.6 * r.wire_radius_mm, 0.2);
-    before.colour = {0.6, 0.6, 0.6};
-    scene.wires.push_back(before);
-  }
+  // The wire past the entry (the part behind it is in the sheath, outside the vessel).
+  auto inside = [&](const std::vector<Eigen::Vector3d>& joints) {
+    const std::size_t from = std::min<std::size_t>(static_cast<std::size_t>(std::max(r.first_inside_joint, 0)),
+                                                   joints.empty() ? 0 : joints.size() - 1);
+    return std::vector<Eigen::Vector3d>(joints.begin() + static_cast<std::ptrdiff_t>(from), joints.end());
+  };
+  render::SceneWire before;
+  before.joints_mm = inside(r.wire_before_mm);
+  before.radius_mm = std::max(0.6 * r.wire_radius_mm, 0.2);
+  before.colour = {0.6, 0.6, 0.6};
+  if (before.joints_mm.size() >= 2) scene.wires.push_back(before);
   render::SceneWire after;
-  after.joints_mm = r.wire_after_mm;
+  after.joints_mm = inside(r.wire_after_mm);
   after.radius_mm = std::max(r.wire_radius_mm, 0.3);
   after.colour = r.reached ? render::Colour{0.05, 0.55, 0.15} : render::Colour{0.1, 0.1, 0.1};
   if (after.joints_mm.size() >= 2) scene.wires.push_back(after);

@@ -127,6 +127,7 @@ WireRecord make_record(const Sweep& sweep, const Job& job, const Route& route, c
   r.wire_before_mm = t.before.joint_positions_mm;
   r.wire_after_mm = t.after.joint_positions_mm;
   r.wire_radius_mm = p.radius_mm;
+  r.first_inside_joint = navigation::first_inside_segment(t.after);
   r.commands = t.commands;
   r.navigation_target_branch = t.target_branch;
   r.wire_model_json = navigation::wire_properties_to_json(p);
@@ -191,6 +192,7 @@ ordered_json record_json(const WireRecord& r, bool with_polylines) {
   j["substeps"] = r.substeps;
   j["run_time_s"] = r.run_time_s;
   j["wire_radius_mm"] = r.wire_radius_mm;
+  j["first_inside_joint"] = r.first_inside_joint;
   j["render"] = r.render;
   j["navigation_target_branch"] = r.navigation_target_branch;
   j["commands"] = ordered_json::array();
@@ -262,6 +264,7 @@ WireRecord record_from_json(const json& j) {
   r.substeps = j.at("substeps").get<int>();
   r.run_time_s = j.at("run_time_s").get<double>();
   r.wire_radius_mm = j.at("wire_radius_mm").get<double>();
+  r.first_inside_joint = j.at("first_inside_joint").get<int>();
   r.render = j.at("render").get<std::string>();
   r.navigation_target_branch = j.at("navigation_target_branch").get<int>();
   for (const auto& c : j.at("commands")) {

@@ -109,6 +109,7 @@ struct WireRecord {
   int navigation_target_branch = -1;
   std::string wire_model_json;         ///< navigation::wire_properties_to_json of the model
   double wire_radius_mm = 0;
+  int first_inside_joint = 0;          ///< wire_*_mm[i] for i < this lie in the sheath, behind the entry
   std::string render;                  ///< file name of the render ("" when none)
 };
 
