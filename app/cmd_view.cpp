@@ -5,9 +5,6 @@
 
 #include <gwsim/core/error.h>
 #include <gwsim/core/file_util.h>
-#include <gwsim/geometry/centerline_io.h>
-#include <gwsim/geometry/mesh_io.h>
-#include <gwsim/geometry/mesh_mask.h>
 #include <gwsim/navigation/script.h>
 #include <gwsim/viewer/session.h>
 #include <gwsim/viewer/window.h>
@@ -23,7 +20,6 @@ namespace {
 struct ViewCli {
   CaseCli vessel;
   EntryCli entry;
-  double mask_spacing_mm = 0.75;
   double phantom_spacing_mm = 0.5;
   std::string wire_file;
   double segment_length_mm = 0, radius_mm = 0, theta_max_deg = 0;
@@ -48,24 +44,8 @@ viewer::VesselCase load_view_case(const ViewCli& cli, Progress& progress) {
     return v;
   }
   progress.begin("load case");
-  if (c.case_dir.empty() && c.mask.empty()) {
-    geometry::MeshReadOptions mro;
-    mro.file_frame = geometry::parse_frame(c.input_frame, "--input-frame");
-    v.wall = geometry::read_mesh(c.mesh, mro);
-    v.lumen = geometry::mask_from_closed_mesh(v.wall, cli.mask_spacing_mm);
-    if (!c.centerline.empty()) {
-      geometry::CenterlineReadOptions cro;
-      cro.file_frame = mro.file_frame;
-      v.centerline = geometry::read_centerline(c.centerline, cro);
-    }
-    v.description = c.mesh + " (lumen mask from the closed surface)";
-  } else {
-    VesselCase loaded = load_case(c);
-    v.wall = std::move(loaded.wall);
-    v.lumen = std::move(loaded.lumen);
-    v.centerline = std::move(loaded.centerline);
-    v.description = loaded.description;
-  }
+  v = load_case(c);
+  if (c.case_dir.empty() && c.mask.empty()) v.description += " (lumen mask from the closed surface)";
   progress.end(std::to_string(v.wall.faces.size()) + " triangles");
   return v;
 }
@@ -80,9 +60,6 @@ void add_view_command(CLI::App& app, CommandSlot& slot) {
       "properties on sliders, a virtual fluoroscopy view; records the session as a `gwsim navigate` script. "
       "Without a case: the generated phantom. Needs a display (exit code 4 without one)");
   add_case_options(cmd, cli->vessel);
-  cmd->add_option("--mask-spacing", cli->mask_spacing_mm, "A closed --mesh without --mask: lumen mask voxel size (mm)")
-      ->capture_default_str()
-      ->group("Vessel");
   cmd->add_option("--phantom-spacing", cli->phantom_spacing_mm, "The generated phantom's voxel size (mm)")
       ->capture_default_str()
       ->group("Vessel");

@@ -10,6 +10,7 @@
 #include <gwsim/geometry/frame.h>
 #include <gwsim/navigation/navigate.h>
 #include <gwsim/navigation/script.h>
+#include <gwsim/navigation/vessel.h>
 #include <gwsim/navigation/wire.h>
 #include <gwsim/selection/route.h>
 
@@ -19,13 +20,7 @@
 
 namespace gwsim::app {
 
-/// A vessel to navigate in: the wall, the lumen mask and (optionally) the centerline.
-struct VesselCase {
-  TriangleMesh wall;
-  Mask lumen;
-  std::optional<Centerline> centerline;
-  std::string description;
-};
+using navigation::VesselCase;
 
 // Where and how the wire enters (shared with selection).
 using selection::Entry;

@@ -20,6 +20,7 @@
 #include <gwsim/selection/route.h>
 #include <gwsim/navigation/navigate.h>
 #include <gwsim/navigation/script.h>
+#include <gwsim/navigation/vessel.h>
 #include <gwsim/navigation/wire.h>
 #include <gwsim/relax/relax.h>
 
@@ -33,12 +34,7 @@
 namespace gwsim::viewer {
 
 /// The vessel a session runs in.
-struct VesselCase {
-  TriangleMesh wall;                    ///< inner surface (mm, world), any winding
-  Mask lumen;                           ///< lumen mask
-  std::optional<Centerline> centerline; ///< for verdicts, tie-breaks and picking an end
-  std::string description;
-};
+using navigation::VesselCase;
 
 /// The paper-style phantom (segmentation::paper_phantom): its rasterised lumen at `spacing_mm`,
 /// the wall meshed from it (geometry::surface_from_mask) and the analytic centerline. A few
