@@ -74,24 +74,6 @@ struct PreparedCase {
 
 const Centerline& centerline_of(const PreparedCase& c) { return *c.vessel.centerline; }
 
-/// The end node of the widest branch (mean node radius) among branches that end in an end node.
-int end_of_widest_branch(const Centerline& cl) {
-  const auto degrees = cl.node_degrees();
-  int best = -1;
-  double widest = -1.0;
-  for (const auto& b : cl.branches) {
-    double r = 0;
-    for (int n : b.nodes) r += cl.nodes[n].radius_mm;
-    r /= static_cast<double>(b.nodes.size());
-    for (int end : {b.nodes.front(), b.nodes.back()})
-      if (degrees[end] == 1 && r > widest) {
-        widest = r;
-        best = end;
-      }
-  }
-  return best;
-}
-
 /// Order-dependent sums of the coordinates: equal inputs give equal sums (run-to-run checks).
 double checksum(const std::vector<Eigen::Vector3d>& points) {
   double s = 0;
@@ -165,7 +147,7 @@ PreparedCase prepare_beamadapter(const fs::path& data, Progress& progress) {
   if (c.vessel.centerline->branches.empty()) throw InvalidInputError(data.string(), "no centerline could be extracted");
   c.vessel.lumen = mask_from_centerline(*c.vessel.centerline, 0.5);
   c.vessel.description = data.string();
-  c.entry_node = end_of_widest_branch(*c.vessel.centerline);
+  c.entry_node = selection::widest_end_node(*c.vessel.centerline);
   c.info = counts_json(c.vessel.wall, *c.vessel.centerline);
   c.info["source"] = data.string();
   c.info["lumen_mask"] = "union of the extracted centerline's inscribed spheres, 0.5 mm voxels";
@@ -203,7 +185,7 @@ PreparedCase prepare_vmtk(const fs::path& dir, Progress& progress) {
   // The aortic inlet: the free end of the widest branch (the aorta; this data set's long axis is not
   // the patient's z, so "most superior" would pick an iliac end).
   const Centerline& cl = *c.vessel.centerline;
-  c.entry_node = end_of_widest_branch(cl);
+  c.entry_node = selection::widest_end_node(cl);
   c.info = counts_json(c.vessel.wall, cl);
   c.info["source"] = dir.string();
   c.info["centerline_source"] = centerline_source;

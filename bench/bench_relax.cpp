@@ -21,6 +21,7 @@
 // viol_mm = largest approach past r, l_mm = segment length.
 
 #include <gwsim/relax/relax.h>
+#include <gwsim/selection/route.h>
 
 #include <gwsim/core/centerline.h>
 #include <gwsim/geometry/centerline_io.h>
@@ -35,10 +36,8 @@
 #include <cmath>
 #include <filesystem>
 #include <functional>
-#include <limits>
 #include <map>
 #include <memory>
-#include <queue>
 #include <string>
 
 using namespace gwsim;
@@ -78,44 +77,7 @@ Fixture helix_fixture(int segments) {
 // The longest route from the free end of the widest branch (as gwsim reproduce picks its entry),
 // as a polyline of centerline nodes.
 std::vector<Vector3d> longest_route(const Centerline& cl) {
-  const auto degrees = cl.node_degrees();
-  int start = -1;
-  double widest = -1;
-  for (const auto& b : cl.branches) {
-    double r = 0;
-    for (int n : b.nodes) r += cl.nodes[n].radius_mm;
-    r /= static_cast<double>(b.nodes.size());
-    for (int end : {b.nodes.front(), b.nodes.back()})
-      if (degrees[end] == 1 && r > widest) widest = r, start = end;
-  }
-  const int n = static_cast<int>(cl.nodes.size());
-  std::vector<std::vector<std::pair<int, double>>> adj(n);
-  for (const auto& b : cl.branches)
-    for (std::size_t s = 0; s + 1 < b.nodes.size(); ++s) {
-      const double len = (cl.nodes[b.nodes[s]].position_mm - cl.nodes[b.nodes[s + 1]].position_mm).norm();
-      adj[b.nodes[s]].emplace_back(b.nodes[s + 1], len);
-      adj[b.nodes[s + 1]].emplace_back(b.nodes[s], len);
-    }
-  std::vector<double> dist(n, std::numeric_limits<double>::infinity());
-  std::vector<int> prev(n, -1);
-  using Item = std::pair<double, int>;
-  std::priority_queue<Item, std::vector<Item>, std::greater<>> queue;
-  dist[start] = 0;
-  queue.emplace(0.0, start);
-  while (!queue.empty()) {
-    const auto [d, u] = queue.top();
-    queue.pop();
-    if (d > dist[u]) continue;
-    for (const auto& [v, len] : adj[u])
-      if (d + len < dist[v]) dist[v] = d + len, prev[v] = u, queue.emplace(dist[v], v);
-  }
-  int end = start;
-  for (int v = 0; v < n; ++v)
-    if (std::isfinite(dist[v]) && dist[v] > dist[end]) end = v;
-  std::vector<Vector3d> route;
-  for (int v = end; v >= 0; v = prev[v]) route.push_back(cl.nodes[v].position_mm);
-  std::reverse(route.begin(), route.end());
-  return route;
+  return selection::plan_route(cl, selection::widest_end_node(cl), selection::Target{}).points;
 }
 
 // A wire of `segments` laid along `route` (0.9 of its length), EI = 10 N*mm^2.

@@ -103,6 +103,23 @@ Centerline attach_curve(const Centerline& graph, const std::vector<Eigen::Vector
   return out;
 }
 
+int widest_end_node(const Centerline& cl) {
+  const auto degrees = cl.node_degrees();
+  int best = -1;
+  double widest = -1.0;
+  for (const auto& b : cl.branches) {
+    double r = 0;
+    for (int n : b.nodes) r += cl.nodes[n].radius_mm;
+    r /= static_cast<double>(b.nodes.size());
+    for (int end : {b.nodes.front(), b.nodes.back()})
+      if (degrees[end] == 1 && r > widest) {
+        widest = r;
+        best = end;
+      }
+  }
+  return best;
+}
+
 int nearest_end_node(const Centerline& cl, const Eigen::Vector3d& p) {
   int best = -1;
   for (int e : cl.end_nodes())

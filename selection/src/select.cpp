@@ -64,8 +64,7 @@ navigation::WireProperties model_of(const Sweep& sweep, const Job& job, const Ro
   ModelRule rule = sweep.catalogue.rule;
   const Variant& v = sweep.variants[job.variant_index];
   if (v.segment_length_mm > 0) rule.segment_length_mm = v.segment_length_mm;
-  const SelectionCase& c = sweep.cases[job.case_index];
-  const int n = segments_for_route(route, entry, c.centerline, rule.segment_length_mm, sweep.extra_length_mm);
+  const int n = segments_for_route(route, entry, rule.segment_length_mm, sweep.extra_length_mm);
   return wire_model(sweep.catalogue.wires[job.wire_index], rule, n);
 }
 

@@ -70,7 +70,7 @@ void NavigationTally::add(const NavigationTally& t) {
   seconds += t.seconds;
 }
 
-int segments_for_route(const Route& route, const Entry& entry, const Centerline&, double l, double extra_mm) {
+int segments_for_route(const Route& route, const Entry& entry, double l, double extra_mm) {
   if (!(l > 0)) throw InvalidInputError("segment_length_mm", "must be > 0");
   const double need = std::max(0.0, route.goal_arclength_mm - entry_inset(route, entry)) + extra_mm;
   return std::max(2, static_cast<int>(std::ceil(need / l)) + 1);

@@ -68,6 +68,10 @@ Centerline attach_curve(const Centerline& graph, const std::vector<Eigen::Vector
                         const std::function<double(const Eigen::Vector3d&)>& radius_at, double max_gap_mm = 30.0,
                         int* end_node = nullptr);
 
+/// The end node of the widest branch (mean node radius) among branches ending in an end node: the
+/// inlet of a vessel tree whose trunk is its widest vessel (-1 when there is none).
+int widest_end_node(const Centerline& centerline);
+
 /// The end node of `centerline` nearest `p_mm` (-1 when there is none).
 int nearest_end_node(const Centerline& centerline, const Eigen::Vector3d& p_mm);
 

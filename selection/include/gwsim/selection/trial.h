@@ -95,7 +95,7 @@ TrialResult run_trial(const VesselRef& vessel, const Route& route, const Entry& 
                       const TrialOptions& options = {});
 
 /// Segments the model needs to reach `route`'s goal from `entry` with `extra_mm` to spare.
-int segments_for_route(const Route& route, const Entry& entry, const Centerline& centerline, double segment_length_mm,
+int segments_for_route(const Route& route, const Entry& entry, double segment_length_mm,
                        double extra_mm = 20.0);
 
 }  // namespace gwsim::selection
