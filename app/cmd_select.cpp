@@ -331,13 +331,8 @@ int run_select(const SelectCli& cli, Progress& progress) {
   for (const auto& r : records) {
     const std::string stem = record_stem(r);
     write_file_atomically(out.file("scripts/" + stem + ".wire.json"), [&](std::ostream& os) { os << r.wire_model_json << '\n'; });
-    ordered_json script = ordered_json::array();
-    for (const auto& c : r.commands)
-      script.push_back(c.kind == navigation::WireCommand::Kind::Twist
-                           ? ordered_json{{"command", "twist"}, {"angle_rad", c.value}}
-                           : ordered_json{{"command", c.kind == navigation::WireCommand::Kind::Push ? "push" : "pull"},
-                                          {"length_mm", c.value}});
-    write_file_atomically(out.file("scripts/" + stem + ".script.json"), [&](std::ostream& os) { os << script.dump(1) << '\n'; });
+    write_file_atomically(out.file("scripts/" + stem + ".script.json"),
+                          [&](std::ostream& os) { os << navigation::commands_to_json(r.commands) << '\n'; });
   }
   std::string render_note;
   if (!cli.no_render) {

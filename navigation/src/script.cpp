@@ -1,6 +1,7 @@
 // Scripted insertion and the step log.
 #include <gwsim/core/error.h>
 #include <gwsim/core/file_util.h>
+#include <gwsim/core/json_fields.h>
 #include <gwsim/navigation/script.h>
 
 #include <nlohmann/json.hpp>
@@ -121,12 +122,7 @@ std::vector<WireCommand> parse_commands_text(const std::string& text, const std:
 }
 
 std::vector<WireCommand> parse_commands_json(const std::string& text, const std::string& source) {
-  nlohmann::json j;
-  try {
-    j = nlohmann::json::parse(text);
-  } catch (const nlohmann::json::exception& e) {
-    throw InvalidInputError(source, std::string("not valid JSON: ") + e.what());
-  }
+  nlohmann::json j = json_fields::parse(text, source);
   if (j.is_object() && j.contains("commands")) j = j.at("commands");
   if (!j.is_array()) throw InvalidInputError(source, "expected an array of commands (or {\"commands\": [...]})");
   std::vector<WireCommand> out;
@@ -166,6 +162,16 @@ std::vector<WireCommand> parse_commands_json(const std::string& text, const std:
     out.push_back(c);
   }
   return out;
+}
+
+std::string commands_to_json(const std::vector<WireCommand>& commands) {
+  nlohmann::ordered_json a = nlohmann::ordered_json::array();
+  for (const auto& c : commands)
+    a.push_back(c.kind == WireCommand::Kind::Twist
+                    ? nlohmann::ordered_json{{"command", "twist"}, {"angle_rad", c.value}}
+                    : nlohmann::ordered_json{{"command", c.kind == WireCommand::Kind::Push ? "push" : "pull"},
+                                             {"length_mm", c.value}});
+  return a.dump(1);
 }
 
 std::vector<WireCommand> read_commands(const std::filesystem::path& path) {

@@ -1,4 +1,5 @@
 #include <gwsim/core/error.h>
+#include <gwsim/navigation/script.h>
 #include <gwsim/selection/select.h>
 
 #include <nlohmann/json.hpp>
@@ -194,12 +195,7 @@ ordered_json record_json(const WireRecord& r, bool with_polylines) {
   j["first_inside_joint"] = r.first_inside_joint;
   j["render"] = r.render;
   j["navigation_target_branch"] = r.navigation_target_branch;
-  j["commands"] = ordered_json::array();
-  for (const auto& c : r.commands)
-    j["commands"].push_back({c.kind == navigation::WireCommand::Kind::Push   ? "push"
-                             : c.kind == navigation::WireCommand::Kind::Pull ? "pull"
-                                                                             : "twist",
-                             c.value});
+  j["commands"] = ordered_json::parse(navigation::commands_to_json(r.commands));
   j["wire_model"] = ordered_json::parse(r.wire_model_json.empty() ? "null" : r.wire_model_json);
   if (with_polylines) {
     j["wire_before_mm"] = points_json(r.wire_before_mm);
@@ -208,7 +204,7 @@ ordered_json record_json(const WireRecord& r, bool with_polylines) {
   return j;
 }
 
-WireRecord record_from_json(const json& j) {
+WireRecord record_from_json(const json& j, const std::string& where) {
   WireRecord r;
   auto points = [](const json& a) {
     std::vector<Eigen::Vector3d> v;
@@ -266,16 +262,7 @@ WireRecord record_from_json(const json& j) {
   r.first_inside_joint = j.at("first_inside_joint").get<int>();
   r.render = j.at("render").get<std::string>();
   r.navigation_target_branch = j.at("navigation_target_branch").get<int>();
-  for (const auto& c : j.at("commands")) {
-    const std::string kind = c.at(0).get<std::string>();
-    navigation::WireCommand wc;
-    wc.kind = kind == "push" ? navigation::WireCommand::Kind::Push
-              : kind == "pull" ? navigation::WireCommand::Kind::Pull
-                               : navigation::WireCommand::Kind::Twist;
-    if (kind != "push" && kind != "pull" && kind != "twist") throw InvalidInputError("commands", "unknown command " + kind);
-    wc.value = c.at(1).get<double>();
-    r.commands.push_back(wc);
-  }
+  r.commands = navigation::parse_commands_json(j.at("commands").dump(), where + ".commands");
   if (!j.at("wire_model").is_null()) r.wire_model_json = navigation::wire_properties_to_json(
       navigation::wire_properties_from_json(j.at("wire_model").dump(), "wire_model"));
   if (j.contains("wire_before_mm")) r.wire_before_mm = points(j.at("wire_before_mm"));
@@ -486,7 +473,7 @@ ResultsFile results_from_json(const std::string& text, const std::string& source
     const json& records = j.at("records");
     for (std::size_t i = 0; i < records.size(); ++i) {
       try {
-        f.records.push_back(record_from_json(records[i]));
+        f.records.push_back(record_from_json(records[i], source + ": records[" + std::to_string(i) + "]"));
       } catch (const json::exception& e) {
         throw InvalidInputError(source, "records[" + std::to_string(i) + "]: " + e.what());
       }

@@ -56,6 +56,18 @@ TEST(Script, TextErrorsNameTheLine) {
   EXPECT_NE(error_of("push abc\n").find("bad number"), std::string::npos);
 }
 
+TEST(Script, JsonFormRoundTripsExactly) {
+  const std::vector<WireCommand> c = {{WireCommand::Kind::Push, 0.1 + 0.2},
+                                      {WireCommand::Kind::Twist, -std::numbers::pi / 7},
+                                      {WireCommand::Kind::Pull, 1.0 / 3.0}};
+  const auto back = parse_commands_json(commands_to_json(c));
+  ASSERT_EQ(back.size(), c.size());
+  for (std::size_t i = 0; i < c.size(); ++i) {
+    EXPECT_EQ(back[i].kind, c[i].kind);
+    EXPECT_EQ(back[i].value, c[i].value);
+  }
+}
+
 TEST(Script, ParsesJsonCommands) {
   const auto c = parse_commands_json(
       R"({"commands": ["push 4", {"command": "twist", "angle_deg": 90}, {"command": "pull", "length_mm": 1}]})");

@@ -27,6 +27,9 @@ std::vector<WireCommand> parse_commands_text(const std::string& text, const std:
 ///   {"command": "push"|"pull", "length_mm": 10}   {"command": "twist", "angle_deg": 30 | "angle_rad": 0.5}
 /// (or {"commands": [...]}). Throws InvalidInputError "<source>: commands[i]: ..." on bad items.
 std::vector<WireCommand> parse_commands_json(const std::string& text, const std::string& source = "script");
+/// The JSON form of `commands` (objects with length_mm / angle_rad, exact values): what
+/// parse_commands_json reads back to the same commands bit for bit.
+std::string commands_to_json(const std::vector<WireCommand>& commands);
 /// Reads a script file: JSON when the extension is .json, text otherwise.
 std::vector<WireCommand> read_commands(const std::filesystem::path& path);
 
