@@ -1,4 +1,5 @@
 #include <gwsim/core/error.h>
+#include <gwsim/core/json_fields.h>
 #include <gwsim/navigation/script.h>
 #include <gwsim/selection/select.h>
 
@@ -456,12 +457,7 @@ std::string results_to_json(const ResultsFile& results) {
 }
 
 ResultsFile results_from_json(const std::string& text, const std::string& source) {
-  json j;
-  try {
-    j = json::parse(text);
-  } catch (const json::exception& e) {
-    throw InvalidInputError(source, std::string("not valid JSON: ") + e.what());
-  }
+  const json j = json_fields::parse(text, source);
   ResultsFile f;
   try {
     if (j.at("format").get<std::string>() != "gwsim-selection-results")
