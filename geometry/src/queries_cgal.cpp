@@ -82,6 +82,15 @@ SurfaceDistance::Closest SurfaceDistance::closest(const Eigen::Vector3d& p_mm) c
   return c;
 }
 
+void SurfaceDistance::faces_within(const Eigen::Vector3d& centre_mm, double radius_mm, std::vector<int>& faces) const {
+  faces.clear();
+  std::vector<TriTree::Primitive_id> hits;
+  impl_->tree.all_intersected_primitives(K::Sphere_3(to_cgal(centre_mm), radius_mm * radius_mm), std::back_inserter(hits));
+  faces.reserve(hits.size());
+  for (const auto& h : hits) faces.push_back(impl_->face_of[static_cast<std::size_t>(h - impl_->triangles.cbegin())]);
+  std::sort(faces.begin(), faces.end());
+}
+
 bool SurfaceDistance::inside(const Eigen::Vector3d& p_mm) const {
   // Parity of crossings along three fixed, irrational-ish directions; the majority vote
   // absorbs a ray that grazes an edge or vertex (counted twice or not at all).

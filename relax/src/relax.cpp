@@ -172,78 +172,119 @@ struct WallState {
   std::vector<char> seg_interior;  // that largest value lies strictly inside the segment
   std::vector<double> seg_s, seg_d;  // where (segment parameter) and what, when interior
   std::vector<Vec3> seg_g;           // gradient there
+  // A second interior maximum (another crease under the same segment), when one comes near.
+  std::vector<char> seg2_found;
+  std::vector<double> seg2_s, seg2_d;
+  std::vector<Vec3> seg2_g;
+  // The wall value at the parameter of the second maximum the barrier models (`frozen_s2`
+  // given to eval_walls; -inf where none): that constraint is a fixed point of the segment
+  // between two models, so its value stays continuous along a line search.
+  std::vector<double> s2_d;
 };
 
-// Largest wall value along p0-p1 strictly inside the segment: the parabola through s = 0, 1/2, 1
+// Largest wall values along p0-p1 strictly inside the segment: the parabola through s = 0, 1/2, 1
 // and its vertex; a segment whose estimate comes within `near_level` of the wall (wall value above
-// it) is sampled at 16 intervals and its two best local maxima refined by golden section, as the
-// parabola misses creases of the wall (a tube around a polyline has one at every node on the
-// inner side of a bend) and bumps shorter than the segment; only a segment whose parabola is
-// concave is searched so. Returns false when the ends are the largest.
-bool interior_max(const WallDistance& wall, const Vec3& p0, const Vec3& p1, double d0, double d1, double near_level,
-                  double& s_out, double& d_out) {
-  auto at = [&](double s) { return wall.evaluate((1 - s) * p0 + s * p1, nullptr); };
-  const double dm = at(0.5);
-  double best_s = 0.5, best_d = dm;
-  const double A = 2 * d0 - 4 * dm + 2 * d1, B = -3 * d0 + 4 * dm - d1;
+// it) is sampled at 16 intervals (values and slopes) and its two best local maxima refined, as
+// the parabola misses creases of the wall (a tube around a polyline has one at every node on the
+// inner side of a bend, a mesh at every edge) and bumps shorter than the segment; only a segment
+// whose parabola is concave is searched so. Returns how many interior maxima above the ends it
+// found (0, 1 or 2): peaks[0] the largest, peaks[1] a second, distinct local maximum above
+// `near_level` (two creases under one segment: both can reach the wall). Each peak carries the
+// gradient of the maximum (Danskin): at a crease the one-sided gradients differ, and that of the
+// maximum is their combination that is stationary along the segment.
+struct Peak {
+  double s = 0.5, d = -std::numeric_limits<double>::infinity();
+  Vec3 g = Vec3::Zero();
+};
+struct Sample {
+  double s = 0, d = 0, m = 0;  // parameter, wall value, slope d/ds
+  Vec3 g = Vec3::Zero();
+};
+
+int interior_max(const WallDistance& wall, const Vec3& p0, const Vec3& p1, double d0, double d1, double near_level,
+                 std::array<Peak, 2>& peaks) {
+  constexpr int K = 16;
+  const Vec3 e = p1 - p0;
+  auto at = [&](double s) {
+    Sample x;
+    x.s = s;
+    x.d = wall.evaluate(p0 + s * e, &x.g);
+    x.m = x.g.dot(e);
+    return x;
+  };
+  const Sample mid = at(0.5);
+  Peak best{0.5, mid.d, mid.g};
+  const double A = 2 * d0 - 4 * mid.d + 2 * d1, B = -3 * d0 + 4 * mid.d - d1;
   if (A < 0) {
     const double s = -B / (2 * A);
     if (s > 0.02 && s < 0.98 && std::abs(s - 0.5) > 1e-3) {
-      const double ds = at(s);
-      if (ds > best_d) best_s = s, best_d = ds;
+      const Sample x = at(s);
+      if (x.d > best.d) best = {x.s, x.d, x.g};
     }
   }
+  Peak second;
   // Only where the wall values bend down along the segment can the interior beat the ends.
-  if (A < 0 && std::max({best_d, d0, d1}) > near_level) {
-    // Several crease peaks can share a segment: sample 16 intervals and refine the two highest
-    // local maxima of the samples (and the parabola's vertex) by golden section.
-    constexpr int K = 16;
-    std::array<double, K + 1> v{};
-    v[0] = d0;
-    v[K] = d1;
-    for (int k = 1; k < K; ++k) v[k] = k == K / 2 ? dm : at(static_cast<double>(k) / K);
+  if (A < 0 && std::max({best.d, d0, d1}) > near_level) {
+    std::array<Sample, K + 1> v{};
+    for (int k = 0; k <= K; ++k) v[k] = k == K / 2 ? mid : at(static_cast<double>(k) / K);
     std::array<int, 2> top = {-1, -1};
     for (int k = 1; k < K; ++k) {
-      if (v[k] < v[k - 1] || v[k] < v[k + 1]) continue;
-      if (top[0] < 0 || v[k] > v[top[0]]) top[1] = top[0], top[0] = k;
-      else if (top[1] < 0 || v[k] > v[top[1]]) top[1] = k;
+      if (v[k].d < v[k - 1].d || v[k].d < v[k + 1].d) continue;
+      if (top[0] < 0 || v[k].d > v[top[0]].d) top[1] = top[0], top[0] = k;
+      else if (top[1] < 0 || v[k].d > v[top[1]].d) top[1] = k;
     }
-    auto refine = [&](double centre) {
-      constexpr double g = 0.6180339887498949;
-      double lo = std::max(0.0, centre - 1.0 / K), hi = std::min(1.0, centre + 1.0 / K);
-      double x1 = hi - g * (hi - lo), x2 = lo + g * (hi - lo);
-      double f1 = at(x1), f2 = at(x2);
-      for (int it = 0; it < 12; ++it) {
-        if (f1 > best_d) best_s = x1, best_d = f1;
-        if (f2 > best_d) best_s = x2, best_d = f2;
-        if (f1 >= f2) {
-          hi = x2, x2 = x1, f2 = f1;
-          x1 = hi - g * (hi - lo);
-          f1 = at(x1);
-        } else {
-          lo = x1, x1 = x2, f1 = f2;
-          x2 = lo + g * (hi - lo);
-          f2 = at(x2);
-        }
+    // A peak bracketed by a rising and a falling sample: the crossing of their tangents (exact
+    // for a crease between two straight pieces, superlinear for smooth ones), safeguarded by
+    // bisection, until the bracket is below 1e-7 mm of travel (the wall is 1-Lipschitz, so no
+    // value in it can exceed the best by more). The last rising / falling samples give the
+    // one-sided gradients.
+    const double stop_width = 1e-7 / std::max(e.norm(), 1e-12);
+    auto refine = [&](Sample lo, Sample hi, Peak start) {
+      Peak local = start;
+      for (int it = 0; it < 30 && hi.s - lo.s > stop_width; ++it) {
+        double s = (hi.d - lo.d + lo.m * lo.s - hi.m * hi.s) / (lo.m - hi.m);
+        const double w = hi.s - lo.s;
+        if (!(s > lo.s + 0.05 * w && s < hi.s - 0.05 * w)) s = 0.5 * (lo.s + hi.s);
+        const Sample x = at(s);
+        if (x.d > local.d) local = {x.s, x.d, x.g};
+        if (x.m > 0) lo = x;
+        else if (x.m < 0) hi = x;
+        else return local;  // stationary: a smooth maximum, its own gradient
       }
-      if (f1 > best_d) best_s = x1, best_d = f1;
-      if (f2 > best_d) best_s = x2, best_d = f2;
+      if (lo.d > local.d) local = {lo.s, lo.d, lo.g};
+      if (hi.d > local.d) local = {hi.s, hi.d, hi.g};
+      const double lambda = -hi.m / (lo.m - hi.m);
+      local.g = lambda * lo.g + (1 - lambda) * hi.g;
+      return local;
     };
-    const double vertex = best_s;
+    auto refine_at = [&](int k) {
+      const Peak start{v[k].s, v[k].d, v[k].g};
+      if (v[k].m > 0 && v[k + 1].m < 0) return refine(v[k], v[k + 1], start);
+      if (v[k].m < 0 && v[k - 1].m > 0) return refine(v[k - 1], v[k], start);
+      if (v[k].m == 0) return start;
+      // Slopes that do not bracket (a wall value that is not differentiable along here): the
+      // sample itself.
+      return start;
+    };
+    std::array<Peak, 3> found;
+    int count = 0;
     for (int t : top)
-      if (t > 0) {
-        if (v[t] > best_d) best_s = static_cast<double>(t) / K, best_d = v[t];
-        refine(static_cast<double>(t) / K);
-      }
-    if (top[0] < 0 || std::abs(vertex - static_cast<double>(top[0]) / K) > 1.0 / K) refine(vertex);
+      if (t > 0) found[count++] = refine_at(t);
+    for (int i = 0; i < count; ++i)
+      if (found[i].d > best.d) best = found[i];
+    for (int i = 0; i < count; ++i)
+      if (std::abs(found[i].s - best.s) > 1.0 / K && found[i].d > second.d) second = found[i];
   }
-  if (!(best_d > std::max(d0, d1)) || best_s <= 0.0 || best_s >= 1.0) return false;
-  s_out = best_s;
-  d_out = best_d;
-  return true;
+  const double ends = std::max(d0, d1);
+  if (!(best.d > ends) || best.s <= 0.0 || best.s >= 1.0) return 0;
+  peaks[0] = best;
+  if (!(second.d > ends && second.d > near_level) || second.s <= 0.0 || second.s >= 1.0) return 1;
+  peaks[1] = second;
+  return 2;
 }
 
-void eval_walls(const Problem& pb, const WallDistance& wall, const std::vector<Vec3>& P, WallState& ws) {
+void eval_walls(const Problem& pb, const WallDistance& wall, const std::vector<Vec3>& P, WallState& ws,
+                const std::vector<double>* frozen_s2 = nullptr) {
   const int n = pb.n, f = pb.f;
   ws.joint_d.resize(n + 1);
   ws.joint_g.resize(n + 1);
@@ -252,18 +293,35 @@ void eval_walls(const Problem& pb, const WallDistance& wall, const std::vector<V
   ws.seg_g.resize(n);
   ws.seg_interior.assign(n, 0);
   ws.seg_max.resize(n);
+  ws.seg2_found.assign(n, 0);
+  ws.seg2_s.assign(n, 0.5);
+  ws.seg2_d.resize(n);
+  ws.seg2_g.resize(n);
+  ws.s2_d.assign(n, -std::numeric_limits<double>::infinity());
   const double near_level = -pb.r - 0.02 * pb.l;
   for (int a = 0; a <= n; ++a) ws.joint_d[a] = wall.evaluate(P[f + a], a > 0 ? &ws.joint_g[a] : nullptr);
   for (int a = 0; a < n; ++a) {
     const double d0 = ws.joint_d[a], d1 = ws.joint_d[a + 1];
-    double s = 0.5, d = 0;
+    const Vec3& p0 = P[f + a];
+    const Vec3 e = P[f + a + 1] - p0;
     ws.seg_max[a] = std::max(d0, d1);
-    if (interior_max(wall, P[f + a], P[f + a + 1], d0, d1, near_level, s, d)) {
+    std::array<Peak, 2> peaks;
+    const int found = interior_max(wall, p0, P[f + a + 1], d0, d1, near_level, peaks);
+    if (found >= 1) {
       ws.seg_interior[a] = 1;
-      ws.seg_s[a] = s;
-      ws.seg_d[a] = wall.evaluate((1 - s) * P[f + a] + s * P[f + a + 1], &ws.seg_g[a]);
+      ws.seg_s[a] = peaks[0].s;
+      ws.seg_d[a] = peaks[0].d;
+      ws.seg_g[a] = peaks[0].g;
       ws.seg_max[a] = std::max(ws.seg_max[a], ws.seg_d[a]);
     }
+    if (found == 2) {
+      ws.seg2_found[a] = 1;
+      ws.seg2_s[a] = peaks[1].s;
+      ws.seg2_d[a] = peaks[1].d;
+      ws.seg2_g[a] = peaks[1].g;
+    }
+    if (frozen_s2 != nullptr && std::isfinite((*frozen_s2)[a]))
+      ws.s2_d[a] = wall.evaluate(p0 + (*frozen_s2)[a] * e, nullptr);
   }
 }
 
@@ -285,7 +343,8 @@ Vec3 chord(const Problem& pb, const std::vector<Vec3>& P, const Mat3& R, int i) 
 //   T: bend of joint i = j - 1  v = s_theta (|d_i|^2 - u_max)              (blocks a-2, a-1, a)
 // Each is either in barrier mode (strictly feasible, multiplier z) or, while a start outside the
 // lumen / past theta_max is being restored, in penalty mode.
-enum Kind { kW = 0, kS = 1, kT = 2, kKinds = 3 };
+enum Kind { kW = 0, kS = 1, kS2 = 2, kT = 3, kKinds = 4 };
+bool is_segment_kind(int k) { return k == kS || k == kS2; }
 constexpr int kBlock = 4;  // p_j (3) + multiplier of the length of segment j-1
 
 struct Con {
@@ -304,7 +363,7 @@ struct Con {
 class Solver {
  public:
   Solver(const Problem& pb, const WallDistance& wall, const RelaxOptions& o, int max_iter, double step_tol)
-      : pb_(pb), wall_(wall), o_(o), max_iter_(max_iter), step_tol_(step_tol) {
+      : pb_(pb), wall_(wall), o_(o), max_iter_(max_iter), step_tol_(step_tol), energy_tol_(o.energy_tolerance) {
     const int n = pb.n;
     size_ = kBlock * n;
     std::vector<std::pair<int, int>> e;
@@ -329,9 +388,9 @@ class Solver {
     nu_.assign(n, 0.0);
     rho_ = 1e6 * h_scale_;
     const double tol = o.wall_tolerance_mm;
-    nominal_[kW] = nominal_[kS] = 0.5 * tol;
+    nominal_[kW] = nominal_[kS] = nominal_[kS2] = 0.5 * tol;
     nominal_[kT] = 0.0;
-    tolerance_[kW] = tolerance_[kS] = tol;
+    tolerance_[kW] = tolerance_[kS] = tolerance_[kS2] = tol;
     const double u_tol = 2.0 - 2.0 * std::cos(std::min(pb.theta_max + o.angle_tolerance_rad, 3.0));
     tolerance_[kT] = pb.s_theta * (u_tol - pb.u_max);
   }
@@ -341,6 +400,7 @@ class Solver {
     ExactState es, es_t;
     WallState ws, ws_t;
     exact_energy(pb_, P, true, es);
+    frozen_s2_.assign(pb_.n, std::numeric_limits<double>::quiet_NaN());
     eval_walls(pb_, wall_, P, ws);
     init_bounds(P, es, ws);
     mu_ = 1e-4 * e_scale_;
@@ -355,6 +415,7 @@ class Solver {
     start_feasible_ = all_ok();
     double best_energy = start_feasible_ ? es.total() : std::numeric_limits<double>::infinity();
     std::vector<double> z_plus(static_cast<std::size_t>(kKinds * n), 0.0);
+    std::vector<double> merit_history;  // barrier merit after each accepted step at the current mu
     while (iterations < max_iter_) {
       build_constraints(P, es, ws);
       const bool feasible = all_ok();
@@ -363,9 +424,27 @@ class Solver {
       auto decrease_mu = [&] {
         const double m = mu_ / e_scale_;
         mu_ = std::max(mu_min, e_scale_ * std::min(0.2 * m, std::pow(m, 1.5)));
+        merit_history.clear();
       };
       if (feasible)
         while (mu_ > mu_min && barrier_error(P, es) <= 10.0 * mu_ / e_scale_) decrease_mu();
+      // Stagnation: the last few accepted steps together lowered the barrier merit by less than
+      // mu (the barrier problem is solved as well as the steps can tell: next mu) or, at the
+      // floor, the energy by less than a tenth of the energy tolerance (converged). Contacts that
+      // slide over creases of the wall keep the optimality error and the damped steps from ever
+      // becoming small, although nothing changes any more.
+      if (feasible) {
+        const std::size_t window = mu_ > mu_min ? 3 : 5;
+        if (merit_history.size() > window) {
+          const double drop = merit_history[merit_history.size() - 1 - window] - merit_history.back();
+          if (mu_ > mu_min && drop <= mu_) {
+            decrease_mu();
+          } else if (mu_ <= mu_min && drop <= 0.1 * energy_tol_ * es.total()) {
+            status = RelaxStatus::Converged;
+            break;
+          }
+        }
+      }
       double phi = 0;
       bool accepted = false, converged = false;
       double alpha = 0;
@@ -414,7 +493,14 @@ class Solver {
           --retry;
           continue;
         }
-        if (feasible && move <= step_tol_) {
+        // Or the energy says so: the undamped Newton step would lower the barrier merit by less
+        // than mu (the barrier's own bias per constraint), or, at the floor, by less than the
+        // relative energy tolerance. On a wall made of creases (polyline tubes, meshes) the
+        // optimality error stalls at the level of their noise long before the step does.
+        // Only after a step at this mu: the multipliers are still those of the previous one.
+        const bool solved_in_energy = feasible && !merit_history.empty() && tau <= 1e3 * tau_min &&
+                                      -slope <= std::max(mu_ > mu_min ? mu_ : 0.0, energy_tol_ * es.total());
+        if (feasible && (move <= step_tol_ || solved_in_energy)) {
           if (mu_ > mu_min) {
             decrease_mu();
             --retry;
@@ -440,8 +526,13 @@ class Solver {
         alpha = a_max;
         for (int ls = 0; ls < o_.max_line_search_steps; ++ls, alpha *= 0.5) {
           make_trial(P, alpha, trial);
+          if (debug_) {
+            double mx = 0; int at = -1;
+            for (int b = 0; b < n; ++b) { const double d = (trial[pb_.f + 1 + b] - P[pb_.f + 1 + b] - alpha * step_[b]).norm(); if (d > mx) mx = d, at = b; }
+            std::fprintf(stderr, "  trial alpha %.3g soc-move %.3g at %d\n", alpha, mx, at);
+          }
           exact_energy(pb_, trial, true, es_t);
-          eval_walls(pb_, wall_, trial, ws_t);
+          eval_walls(pb_, wall_, trial, ws_t, &frozen_s2_);
           if (!admissible(es_t, ws_t)) {
             // A step along curved walls leaves the lumen at second order: bring it back (what the
             // linear model meant) before giving up the step length. First the local correction
@@ -450,7 +541,7 @@ class Solver {
             bool ok = false;
             follow_wall(trial, alpha, local_);
             exact_energy(pb_, local_, true, es_l_);
-            eval_walls(pb_, wall_, local_, ws_l_);
+            eval_walls(pb_, wall_, local_, ws_l_, &frozen_s2_);
             if (admissible(es_l_, ws_l_)) {
               trial.swap(local_);
               std::swap(es_t, es_l_);
@@ -464,10 +555,13 @@ class Solver {
             if (!ok) continue;
           }
           const double phi_t = merit(es_t, ws_t, nullptr);
+          if (debug_) std::fprintf(stderr, "  ls alpha %.3g phi_t-phi %.3g armijo %.3g\n", alpha, phi_t - phi, 1e-4 * alpha * std::min(slope, 0.0));
           if (!std::isfinite(phi_t)) continue;
           if (phi_t <= phi + 1e-4 * alpha * std::min(slope, 0.0) &&
               (phi_t < phi || (at_floor && phi_t <= phi))) {
             accepted = true;
+            if (merit_history.empty()) merit_history.push_back(phi);
+            merit_history.push_back(phi_t);
             break;
           }
         }
@@ -534,6 +628,7 @@ class Solver {
     // come back a rounding error worse.
     if (std::isfinite(best_energy) && best_energy < energy_of(P)) P = best;
     factorizations = factorizations_;
+    if (debug_) std::fprintf(stderr, "done it %d status %d feasible_start %d\n", iterations, static_cast<int>(status), start_feasible_ ? 1 : 0);
     return status;
   }
 
@@ -560,6 +655,7 @@ class Solver {
     switch (k) {
       case kW: return ws.joint_d[b + 1] + pb_.r;
       case kS: return ws.seg_max[b] + pb_.r;  // continuous as the interior maximum merges into an end
+      case kS2: return ws.s2_d[b] + pb_.r;    // at the modelled parameter (-inf when none)
       default: {
         const int i = pb_.f + b;
         if (i < 1) return -std::numeric_limits<double>::infinity();
@@ -580,7 +676,7 @@ class Solver {
         Con& c = cons_[k][b];
         c.bound = nominal_[k];
         c.penalty = false;
-        if (k == kS) continue;
+        if (is_segment_kind(k)) continue;
         const double v = value(k, b, es, ws);
         if (v >= nominal_[k]) {
           if (v < tolerance_[k]) c.bound = 0.5 * (v + tolerance_[k]);
@@ -607,7 +703,7 @@ class Solver {
     for (int b = 0; b < pb_.n; ++b) {
       if (!seg_ok_[b]) return false;
       for (int k = 0; k < kKinds; ++k)
-        if (cons_[k][b].penalty && k != kS) return false;
+        if (cons_[k][b].penalty && !is_segment_kind(k)) return false;
     }
     return true;
   }
@@ -617,7 +713,7 @@ class Solver {
   void update_modes(const ExactState& es, const WallState& ws) {
     const int n = pb_.n;
     for (int k = 0; k < kKinds; ++k) {
-      if (k == kS) continue;
+      if (is_segment_kind(k)) continue;
       for (int b = 0; b < n; ++b) {
         Con& c = cons_[k][b];
         if (!c.penalty) continue;
@@ -633,7 +729,7 @@ class Solver {
   }
 
   // Constraint values and gradients at the current iterate; new barrier constraints get z = mu / s.
-  void build_constraints(const std::vector<Vec3>& P, const ExactState& es, const WallState& ws) {
+  void build_constraints(const std::vector<Vec3>& P, const ExactState& es, WallState& ws) {
     const int n = pb_.n, f = pb_.f;
     rot_T_.assign(n, Mat3::Identity());
     for (int b = 0; b < n; ++b) {
@@ -659,6 +755,25 @@ class Solver {
         }
       }
       {
+        // A second crease under the segment, modelled at its parameter until the next iterate.
+        Con& c = cons_[kS2][b];
+        const bool was = c.present && !c.penalty;
+        c.present = ws.seg2_found[b] != 0;
+        c.bound = seg_bound_[b];
+        c.penalty = !seg_ok_[b];
+        frozen_s2_[b] = std::numeric_limits<double>::quiet_NaN();
+        ws.s2_d[b] = -std::numeric_limits<double>::infinity();
+        if (c.present) {
+          const double s = ws.seg2_s[b];
+          c.s_param = s;
+          frozen_s2_[b] = s;
+          ws.s2_d[b] = ws.seg2_d[b];
+          c.v = ws.seg2_d[b] + pb_.r;
+          c.a = {Vec3::Zero(), b >= 1 ? Vec3((1 - s) * ws.seg2_g[b]) : Vec3::Zero(), s * ws.seg2_g[b]};
+          if (!c.penalty && !was) c.z = mu_ / c.slack();
+        }
+      }
+      {
         Con& c = cons_[kT][b];
         const int i = j - 1;
         c.present = i >= 1;
@@ -674,7 +789,7 @@ class Solver {
       }
       for (int k = 0; k < kKinds; ++k) {
         Con& c = cons_[k][b];
-        if (k != kS && c.present && !c.penalty && c.z <= 0) c.z = mu_ / c.slack();
+        if (!is_segment_kind(k) && c.present && !c.penalty && c.z <= 0) c.z = mu_ / c.slack();
         // Keep the primal-dual multiplier within a factor of the primal one (IPOPT's kappa_Sigma).
         if (c.present && !c.penalty) {
           const double zp = mu_ / c.slack();
@@ -686,9 +801,11 @@ class Solver {
       Con& cw = cons_[kW][b];
       cw.has_hess = !cw.penalty && cw.z > z_min;
       if (cw.has_hess) cw.hess = psd(wall_.hessian(P[j]));
-      Con& cs = cons_[kS][b];
-      cs.has_hess = cs.present && !cs.penalty && cs.z > z_min;
-      if (cs.has_hess) cs.hess = psd(wall_.hessian((1 - cs.s_param) * P[j - 1] + cs.s_param * P[j]));
+      for (int k : {kS, kS2}) {
+        Con& cs = cons_[k][b];
+        cs.has_hess = cs.present && !cs.penalty && cs.z > z_min;
+        if (cs.has_hess) cs.hess = psd(wall_.hessian((1 - cs.s_param) * P[j - 1] + cs.s_param * P[j]));
+      }
     }
   }
 
@@ -729,11 +846,17 @@ class Solver {
   bool admissible(const ExactState& es, const WallState& ws) const {
     const int n = pb_.n;
     for (int b = 0; b < n; ++b) {
-      if (seg_ok_[b] && !(ws.seg_max[b] + pb_.r < seg_bound_[b])) return false;
+      if (seg_ok_[b] && !(ws.seg_max[b] + pb_.r < seg_bound_[b])) {
+        if (debug_) std::fprintf(stderr, "  inadm S b %d interior %d v %.3g bound %.3g present %d s_trial %.4f s_now %.4f v_now %.3g lin %.3g\n", b, ws.seg_interior[b], ws.seg_max[b] + pb_.r, seg_bound_[b], cons_[kS][b].present ? 1 : 0, ws.seg_s[b], cons_[kS][b].s_param, cons_[kS][b].v, lin_change(cons_[kS][b], b));
+        return false;
+      }
       for (int k = 0; k < kKinds; ++k) {
         const Con& c = cons_[k][b];
-        if (k == kS || c.penalty || (k == kT && pb_.f + b < 1)) continue;
-        if (!(value(k, b, es, ws) < c.bound)) return false;
+        if (is_segment_kind(k) || c.penalty || (k == kT && pb_.f + b < 1)) continue;
+        if (!(value(k, b, es, ws) < c.bound)) {
+          if (debug_) std::fprintf(stderr, "  inadm %d b %d v %.3g bound %.3g\n", k, b, value(k, b, es, ws), c.bound);
+          return false;
+        }
       }
     }
     return true;
@@ -869,7 +992,7 @@ class Solver {
         }
         if (c.has_hess && !c.penalty) {
           if (k == kW) addH(b, b, c.z * c.hess);
-          else if (k == kS) {
+          else if (is_segment_kind(k)) {
             const double sp = c.s_param;
             addH(b, b, c.z * sp * sp * c.hess);
             if (b >= 1) {
@@ -918,7 +1041,7 @@ class Solver {
               const int j = f + 1 + b;
               double v;
               if (k == kW) v = wall_.evaluate(Q[j], nullptr) + pb_.r;
-              else if (k == kS) v = wall_.evaluate((1 - c.s_param) * Q[j - 1] + c.s_param * Q[j], nullptr) + pb_.r;
+              else if (is_segment_kind(k)) v = wall_.evaluate((1 - c.s_param) * Q[j - 1] + c.s_param * Q[j], nullptr) + pb_.r;
               else v = pb_.s_theta * (chord(pb_, Q, rot_T_[b], j - 1).squaredNorm() - pb_.u_max);
               const double delta = v - (c.v + alpha * lin_change(c, b));  // the linear model's miss
               if (delta == 0) continue;
@@ -1010,7 +1133,7 @@ class Solver {
     for (int b = 0; b < n; ++b) Q[f + 1 + b] += Vec3(corr_[kBlock * b], corr_[kBlock * b + 1], corr_[kBlock * b + 2]);
     reproject(Q, T);
     exact_energy(pb_, T, true, es_t);
-    eval_walls(pb_, wall_, T, ws_t);
+    eval_walls(pb_, wall_, T, ws_t, &frozen_s2_);
     (void)P;
     return true;
   }
@@ -1063,11 +1186,13 @@ class Solver {
   const RelaxOptions& o_;
   int max_iter_;
   double step_tol_;
+  double energy_tol_;
   int size_ = 0;
   std::unique_ptr<detail::KktSystem> kkt_, kkt_projection_;
   std::array<std::vector<Con>, kKinds> cons_;
   std::array<double, kKinds> nominal_{}, tolerance_{};
   std::vector<double> seg_bound_;
+  std::vector<double> frozen_s2_;  // parameter of the modelled second maximum per segment (NaN: none)
   std::vector<char> seg_ok_;
   std::vector<double> nu_;
   std::vector<Vec3> step_, grad_;
@@ -1137,6 +1262,7 @@ void validate_input(const navigation::Guidewire& wire, const RelaxOptions& o) {
   require(std::isfinite(o.wall_tolerance_mm) && o.wall_tolerance_mm >= 0, "wall_tolerance_mm", "must be >= 0");
   require(std::isfinite(o.angle_tolerance_rad) && o.angle_tolerance_rad >= 0, "angle_tolerance_rad", "must be >= 0");
   require(std::isfinite(o.step_tolerance_mm), "step_tolerance_mm", "must be finite");
+  require(std::isfinite(o.energy_tolerance) && o.energy_tolerance >= 0, "energy_tolerance", "must be >= 0");
   require(std::isfinite(o.max_step_mm), "max_step_mm", "must be finite");
   require(o.max_line_search_steps >= 1, "max_line_search_steps", "must be >= 1");
 }

@@ -65,13 +65,53 @@ double CallableWallDistance::evaluate(const Eigen::Vector3d& p, Eigen::Vector3d*
 }
 
 // ---------------------------------------------------------------------------------------------
+// Closest point of triangle (a, b, c) to p (Ericson, Real-Time Collision Detection 5.1.5).
+Eigen::Vector3d closest_on_triangle(const Eigen::Vector3d& p, const Eigen::Vector3d& a, const Eigen::Vector3d& b,
+                                    const Eigen::Vector3d& c) {
+  const Eigen::Vector3d ab = b - a, ac = c - a, ap = p - a;
+  const double d1 = ab.dot(ap), d2 = ac.dot(ap);
+  if (d1 <= 0 && d2 <= 0) return a;
+  const Eigen::Vector3d bp = p - b;
+  const double d3 = ab.dot(bp), d4 = ac.dot(bp);
+  if (d3 >= 0 && d4 <= d3) return b;
+  const double vc = d1 * d4 - d3 * d2;
+  if (vc <= 0 && d1 >= 0 && d3 <= 0) return a + (d1 / (d1 - d3)) * ab;
+  const Eigen::Vector3d cp = p - c;
+  const double d5 = ab.dot(cp), d6 = ac.dot(cp);
+  if (d6 >= 0 && d5 <= d6) return c;
+  const double vb = d5 * d2 - d1 * d6;
+  if (vb <= 0 && d2 >= 0 && d6 <= 0) return a + (d2 / (d2 - d6)) * ac;
+  const double va = d3 * d6 - d5 * d4;
+  if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0) return b + ((d4 - d3) / ((d4 - d3) + (d5 - d6))) * (c - b);
+  const double denom = 1.0 / (va + vb + vc);
+  return a + ab * (vb * denom) + ac * (vc * denom);
+}
+
+// Closest-point queries through a lazily filled grid of candidate faces. For a cell of centre c
+// and half diagonal e whose centre lies D from the surface, the face nearest to any point of the
+// cell lies within D + 2e of c (it is within D + e of the point): those faces are the cell's
+// candidates, and a query scans them instead of walking the AABB tree. Cells deep inside a wide
+// lumen would collect hundreds of faces; they keep using the tree. The cell contents are a pure
+// function of the cell, so answers do not depend on the order of the queries.
 struct MeshWallDistance::Impl {
   geometry::SurfaceDistance surface;
+  std::vector<Eigen::Vector3d> vertices;
+  std::vector<std::array<int, 3>> faces;
   std::vector<Eigen::Vector3d> face_normals;  // unit, pointing out of the lumen
   MeshSign sign;
-  Impl(const TriangleMesh& mesh, MeshSign s) : surface(mesh), sign(s) {
+  double h = 1, inv_h = 1, half_diagonal = 0.5;
+  static constexpr int kMaxCandidates = 48;
+  struct Cell {
+    int begin = 0, count = -1;  // range in candidates; count < 0: use the tree
+  };
+  mutable std::unordered_map<std::uint64_t, Cell> cells;
+  mutable std::vector<int> candidates;
+  mutable std::vector<int> scratch;
+
+  Impl(const TriangleMesh& mesh, MeshSign s) : surface(mesh), vertices(mesh.vertices), faces(mesh.faces), sign(s) {
     face_normals.resize(mesh.faces.size());
     double volume6 = 0;  // signed volume: > 0 when the faces wind outward
+    double edge_sum = 0;
     for (std::size_t i = 0; i < mesh.faces.size(); ++i) {
       const auto& f = mesh.faces[i];
       const Eigen::Vector3d& a = mesh.vertices[f[0]];
@@ -80,9 +120,57 @@ struct MeshWallDistance::Impl {
       const Eigen::Vector3d n = (b - a).cross(c - a);
       face_normals[i] = n.norm() > 0 ? Eigen::Vector3d(n.normalized()) : Eigen::Vector3d::Zero();
       volume6 += a.dot(b.cross(c));
+      edge_sum += (b - a).norm() + (c - b).norm() + (a - c).norm();
     }
     if (volume6 < 0)
       for (auto& n : face_normals) n = -n;
+    // Cells of half the mean edge: a cell near the wall then holds about a dozen faces.
+    h = std::clamp(0.5 * edge_sum / (3.0 * static_cast<double>(mesh.faces.size())), 0.05, 5.0);
+    inv_h = 1.0 / h;
+    half_diagonal = 0.5 * std::sqrt(3.0) * h;
+  }
+
+  const Cell& cell_of(const Eigen::Vector3d& p, std::uint64_t& key_out) const {
+    const long x = static_cast<long>(std::floor(p.x() * inv_h)), y = static_cast<long>(std::floor(p.y() * inv_h)),
+               z = static_cast<long>(std::floor(p.z() * inv_h));
+    const std::uint64_t key = (static_cast<std::uint64_t>(x & 0x1FFFFF) << 42) |
+                              (static_cast<std::uint64_t>(y & 0x1FFFFF) << 21) | static_cast<std::uint64_t>(z & 0x1FFFFF);
+    key_out = key;
+    const auto it = cells.find(key);
+    if (it != cells.end()) return it->second;
+    Cell cell;
+    // Far outside the 21-bit index range (or a wrapped key): always the tree.
+    if (std::abs(x) < (1L << 20) && std::abs(y) < (1L << 20) && std::abs(z) < (1L << 20)) {
+      const Eigen::Vector3d centre((x + 0.5) * h, (y + 0.5) * h, (z + 0.5) * h);
+      const double d = surface.closest(centre).distance_mm;
+      surface.faces_within(centre, d + 2 * half_diagonal + 1e-9 * (1 + d), scratch);
+      if (!scratch.empty() && static_cast<int>(scratch.size()) <= kMaxCandidates) {
+        cell.begin = static_cast<int>(candidates.size());
+        cell.count = static_cast<int>(scratch.size());
+        candidates.insert(candidates.end(), scratch.begin(), scratch.end());
+      }
+    }
+    return cells.emplace(key, cell).first->second;
+  }
+
+  // Closest face and point (ties: the lower face index).
+  void closest(const Eigen::Vector3d& p, Eigen::Vector3d& point, int& face) const {
+    std::uint64_t key;
+    const Cell& cell = cell_of(p, key);
+    if (cell.count < 0) {
+      const geometry::SurfaceDistance::Closest c = surface.closest(p);
+      point = c.point_mm;
+      face = c.face;
+      return;
+    }
+    double best = std::numeric_limits<double>::infinity();
+    for (int k = cell.begin; k < cell.begin + cell.count; ++k) {
+      const int f = candidates[static_cast<std::size_t>(k)];
+      const auto& t = faces[static_cast<std::size_t>(f)];
+      const Eigen::Vector3d q = closest_on_triangle(p, vertices[t[0]], vertices[t[1]], vertices[t[2]]);
+      const double d2 = (p - q).squaredNorm();
+      if (d2 < best) best = d2, point = q, face = f;
+    }
   }
 };
 
@@ -93,10 +181,12 @@ MeshWallDistance::MeshWallDistance(MeshWallDistance&&) noexcept = default;
 MeshWallDistance& MeshWallDistance::operator=(MeshWallDistance&&) noexcept = default;
 
 double MeshWallDistance::evaluate(const Eigen::Vector3d& p, Eigen::Vector3d* gradient) const {
-  const geometry::SurfaceDistance::Closest c = impl_->surface.closest(p);
-  const Eigen::Vector3d diff = p - c.point_mm;
+  Eigen::Vector3d point;
+  int face = -1;
+  impl_->closest(p, point, face);
+  const Eigen::Vector3d diff = p - point;
   const double dist = diff.norm();
-  const Eigen::Vector3d& n = impl_->face_normals[static_cast<std::size_t>(c.face)];
+  const Eigen::Vector3d& n = impl_->face_normals[static_cast<std::size_t>(face)];
   double sign;
   if (impl_->sign == MeshSign::InsideTest) sign = impl_->surface.inside(p) ? -1.0 : 1.0;
   else sign = diff.dot(n) < 0 ? -1.0 : 1.0;
@@ -105,22 +195,26 @@ double MeshWallDistance::evaluate(const Eigen::Vector3d& p, Eigen::Vector3d* gra
 }
 
 // ---------------------------------------------------------------------------------------------
-// The relaxation queries thousands of points per iteration, all within about one lumen radius of
-// the centerline. A uniform grid of cell size h >= the largest radius answers those exactly from
-// the 27 cells around the query (any segment point within h of p lies in them); farther points
-// fall back to the AABB tree.
+// The tube is the union of tapered capsules around the centerline segments, and its signed
+// distance the smallest capsule value f_s(p) = |p - c_s(p)| - r_s(c_s(p)) (c_s the nearest point of
+// segment s): continuous across forks (the nearest-axis-point rule is not: it jumps where a thin
+// branch leaves a wide trunk) and exactly segmentation::TubeModel::signed_distance of the same
+// polylines. The relaxation queries thousands of points per iteration, all within about one lumen
+// radius of the centerline: a uniform grid of cell size h >= the largest radius answers those from
+// the 27 cells around the query, since any segment outside them is at least h away, so its value
+// is at least h - r_max; farther points are answered by scanning every segment.
 struct CenterlineWallDistance::Impl {
-  geometry::CenterlineIndex index;
   struct Segment {
     Eigen::Vector3d a, e;  // start, end - start
     double inv_len2 = 0;   // 1 / |e|^2 (0 for a degenerate segment)
-    double r0 = 0, r1 = 0;
+    double r0 = 0, r1 = 0, r_max = 0;
   };
   std::vector<Segment> segments;
-  double h = 1, inv_h = 1;
+  double h = 1, inv_h = 1, r_max = 0;
   Eigen::Vector3d origin{0, 0, 0};
   std::unordered_map<std::uint64_t, std::pair<int, int>> cells;  // key -> range in cell_segments
   std::vector<int> cell_segments;
+  std::vector<double> cell_r_max;  // per cell_segments range start: the cell's largest radius
 
   static std::uint64_t key(long x, long y, long z) {
     return (static_cast<std::uint64_t>(x & 0x1FFFFF) << 42) | (static_cast<std::uint64_t>(y & 0x1FFFFF) << 21) |
@@ -128,8 +222,7 @@ struct CenterlineWallDistance::Impl {
   }
   long cell(double v, int axis) const { return static_cast<long>(std::floor((v - origin(axis)) * inv_h)); }
 
-  explicit Impl(const Centerline& c) : index(c) {
-    double r_max = 0;
+  explicit Impl(const Centerline& c) {
     Eigen::Vector3d lo = Eigen::Vector3d::Constant(std::numeric_limits<double>::infinity());
     for (const auto& n : c.nodes) r_max = std::max(r_max, n.radius_mm), lo = lo.cwiseMin(n.position_mm);
     h = std::max(1.25 * r_max, 1e-3);
@@ -146,9 +239,10 @@ struct CenterlineWallDistance::Impl {
         g.inv_len2 = l2 > 0 ? 1.0 / l2 : 0.0;
         g.r0 = n0.radius_mm;
         g.r1 = n1.radius_mm;
+        g.r_max = std::max(g.r0, g.r1);
         segments.push_back(g);
       }
-    // Bounds of the grid index (21 bits per axis); beyond them only the AABB tree is used.
+    // Bounds of the grid index (21 bits per axis); beyond them every segment is scanned.
     std::vector<std::pair<std::uint64_t, int>> entries;
     for (int i = 0; i < static_cast<int>(segments.size()); ++i) {
       const Segment& g = segments[i];
@@ -170,6 +264,10 @@ struct CenterlineWallDistance::Impl {
     for (std::size_t k = 0; k < entries.size();) {
       std::size_t m = k;
       while (m < entries.size() && entries[m].first == entries[k].first) cell_segments.push_back(entries[m++].second);
+      double r = 0;
+      for (std::size_t q = k; q < m; ++q) r = std::max(r, segments[entries[q].second].r_max);
+      cell_r_max.resize(entries.size(), 0.0);
+      cell_r_max[k] = r;
       cells.emplace(entries[k].first, std::make_pair(static_cast<int>(k), static_cast<int>(m)));
       k = m;
     }
@@ -204,7 +302,8 @@ struct CenterlineWallDistance::Impl {
   }
 
   struct Near {
-    double dist = std::numeric_limits<double>::infinity();
+    double value = std::numeric_limits<double>::infinity();  // f_s(p) of the best segment
+    double dist = 0;
     double radius = 0;
     Eigen::Vector3d diff{0, 0, 0};
     Eigen::Vector3d axis{0, 0, 0};  // unit segment direction when the nearest point is interior
@@ -212,49 +311,68 @@ struct CenterlineWallDistance::Impl {
     bool interior = false;
   };
 
-  // Nearest centerline point from the grid; false when it cannot be certified (use the tree).
-  bool nearest(const Eigen::Vector3d& p, Near& out) const {
-    if (!grid_ok) return false;
-    const long cx = cell(p.x(), 0), cy = cell(p.y(), 1), cz = cell(p.z(), 2);
-    if (cx < 1 || cy < 1 || cz < 1 || cx >= (1L << 20) || cy >= (1L << 20) || cz >= (1L << 20)) return false;
-    double best2 = std::numeric_limits<double>::infinity();
-    int best = -1;
-    double best_t = 0;
-    auto scan = [&](long x, long y, long z) {
-      const auto range = cell_range(x, y, z);
-      for (int k = range.first; k < range.second; ++k) {
-        const int i = cell_segments[k];
-        const Segment& g = segments[i];
-        const double t = std::clamp((p - g.a).dot(g.e) * g.inv_len2, 0.0, 1.0);
-        const double d2 = (p - g.a - t * g.e).squaredNorm();
-        if (d2 < best2 || (d2 == best2 && i < best)) best2 = d2, best = i, best_t = t;
-      }
-    };
-    // The query's own cell first; a neighbour whose box lies farther than the best so far cannot
-    // hold a nearer segment (ties are broken by segment index, so the order does not matter).
-    scan(cx, cy, cz);
-    const Eigen::Vector3d local = (p - origin) * inv_h;
-    const double fx = local.x() - cx, fy = local.y() - cy, fz = local.z() - cz;  // in [0, 1)
-    auto gap = [](long d, double frac) { return d < 0 ? frac : d > 0 ? 1.0 - frac : 0.0; };
-    for (long dx = -1; dx <= 1; ++dx)
-      for (long dy = -1; dy <= 1; ++dy)
-        for (long dz = -1; dz <= 1; ++dz) {
-          if (dx == 0 && dy == 0 && dz == 0) continue;
-          const double gx = gap(dx, fx), gy = gap(dy, fy), gz = gap(dz, fz);
-          if ((gx * gx + gy * gy + gz * gz) * h * h > best2) continue;
-          scan(cx + dx, cy + dy, cz + dz);
-        }
-    if (best < 0 || best2 > h * h) return false;
-    const Segment& g = segments[best];
-    out.diff = p - (g.a + best_t * g.e);
-    out.dist = std::sqrt(best2);
-    out.radius = (1 - best_t) * g.r0 + best_t * g.r1;
-    out.interior = best_t > 0 && best_t < 1 && g.inv_len2 > 0;
+  struct Best {
+    double value = std::numeric_limits<double>::infinity();
+    int segment = -1;
+    double t = 0;
+    // Segment i's value at p, kept when lower (ties: the lower index, so the scan order does not
+    // matter). The square root is skipped when even the segment's largest radius cannot win.
+    void consider(const Segment& g, int i, const Eigen::Vector3d& p) {
+      const double t_i = std::clamp((p - g.a).dot(g.e) * g.inv_len2, 0.0, 1.0);
+      const double d2 = (p - g.a - t_i * g.e).squaredNorm();
+      const double bound = value + g.r_max;
+      if (bound < 0 || (std::isfinite(bound) && d2 > bound * bound)) return;
+      const double f = std::sqrt(d2) - (g.r0 + t_i * (g.r1 - g.r0));
+      if (f < value || (f == value && i < segment)) value = f, segment = i, t = t_i;
+    }
+  };
+
+  void finish(const Eigen::Vector3d& p, const Best& b, Near& out) const {
+    const Segment& g = segments[b.segment];
+    out.diff = p - (g.a + b.t * g.e);
+    out.dist = out.diff.norm();
+    out.radius = (1 - b.t) * g.r0 + b.t * g.r1;
+    out.value = b.value;
+    out.interior = b.t > 0 && b.t < 1 && g.inv_len2 > 0;
     if (out.interior) {
       out.axis = g.e * std::sqrt(g.inv_len2);
       out.radius_gradient = (g.r1 - g.r0) * g.inv_len2 * g.e;
     }
-    return true;
+  }
+
+  void nearest(const Eigen::Vector3d& p, Near& out) const {
+    Best best;
+    if (grid_ok) {
+      const long cx = cell(p.x(), 0), cy = cell(p.y(), 1), cz = cell(p.z(), 2);
+      if (cx >= 1 && cy >= 1 && cz >= 1 && cx < (1L << 20) && cy < (1L << 20) && cz < (1L << 20)) {
+        auto scan = [&](long x, long y, long z, double gap_mm) {
+          const auto range = cell_range(x, y, z);
+          if (range.first == range.second || gap_mm - cell_r_max[range.first] >= best.value) return;
+          for (int k = range.first; k < range.second; ++k) best.consider(segments[cell_segments[k]], cell_segments[k], p);
+        };
+        // The query's own cell first; a neighbour whose box lies so far that even its widest
+        // segment cannot beat the best so far is skipped.
+        scan(cx, cy, cz, 0.0);
+        const Eigen::Vector3d local = (p - origin) * inv_h;
+        const double fx = local.x() - cx, fy = local.y() - cy, fz = local.z() - cz;  // in [0, 1)
+        auto gap = [](long d, double frac) { return d < 0 ? frac : d > 0 ? 1.0 - frac : 0.0; };
+        for (long dx = -1; dx <= 1; ++dx)
+          for (long dy = -1; dy <= 1; ++dy)
+            for (long dz = -1; dz <= 1; ++dz) {
+              if (dx == 0 && dy == 0 && dz == 0) continue;
+              const double gx = gap(dx, fx), gy = gap(dy, fy), gz = gap(dz, fz);
+              scan(cx + dx, cy + dy, cz + dz, std::sqrt(gx * gx + gy * gy + gz * gz) * h);
+            }
+        // Segments outside the 27 cells are farther than h: their values exceed h - r_max.
+        if (best.segment >= 0 && best.value <= h - r_max) {
+          finish(p, best, out);
+          return;
+        }
+      }
+    }
+    best = Best{};
+    for (int i = 0; i < static_cast<int>(segments.size()); ++i) best.consider(segments[i], i, p);
+    finish(p, best, out);
   }
 };
 
@@ -271,23 +389,17 @@ CenterlineWallDistance& CenterlineWallDistance::operator=(CenterlineWallDistance
 
 double CenterlineWallDistance::evaluate(const Eigen::Vector3d& p, Eigen::Vector3d* gradient) const {
   Impl::Near n;
-  if (impl_->nearest(p, n)) {
-    // The radius term: the interpolated radius varies with the nearest axis point's parameter
-    // (a tapering segment); without it the gradient is wrong along a stenosis.
-    if (gradient)
-      *gradient = (n.dist > 1e-12 ? Eigen::Vector3d(n.diff / n.dist) : Eigen::Vector3d::Zero()) - n.radius_gradient;
-    return n.dist - n.radius;
-  }
-  const CenterlinePoint c = impl_->index.nearest(p);
-  const Eigen::Vector3d diff = p - c.position_mm;
-  const double dist = diff.norm();
-  if (gradient) *gradient = dist > 1e-12 ? Eigen::Vector3d(diff / dist) : Eigen::Vector3d::Zero();
-  return dist - c.radius_mm;
+  impl_->nearest(p, n);
+  // The radius term: the interpolated radius varies with the nearest axis point's parameter
+  // (a tapering segment); without it the gradient is wrong along a stenosis.
+  if (gradient)
+    *gradient = (n.dist > 1e-12 ? Eigen::Vector3d(n.diff / n.dist) : Eigen::Vector3d::Zero()) - n.radius_gradient;
+  return n.value;
 }
 
 Eigen::Matrix3d CenterlineWallDistance::hessian(const Eigen::Vector3d& p) const {
   Impl::Near n;
-  if (!impl_->nearest(p, n)) return WallDistance::hessian(p);
+  impl_->nearest(p, n);
   if (n.dist < 1e-9) return Eigen::Matrix3d::Zero();
   // Distance to a line (nearest point inside a segment) or to a point (a node).
   const Eigen::Vector3d g = n.diff / n.dist;

@@ -9,6 +9,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <random>
 #include <cstring>
 
 using namespace gwsim;
@@ -217,11 +218,30 @@ TEST(Relax, CenterlineAndMeshWallDistancesAgreeWithTube) {
     for (double off = -2.5; off <= 2.5; off += 0.5) {
       const Vector3d p((30 + off) * std::cos(phi), (30 + off) * std::sin(phi), 0.3 * off);
       Vector3d g;
-      EXPECT_NEAR(cl.evaluate(p, &g), tube.signed_distance(p), 2e-3);
+      EXPECT_NEAR(cl.evaluate(p, &g), tube.signed_distance(p), 1e-12);
       if (off != 0) {
         EXPECT_NEAR(g.norm(), 1.0, 1e-9);
       }
     }
+}
+
+TEST(Relax, CenterlineWallDistanceIsTheTubeUnionAcrossAFork) {
+  // A thin branch leaving a wide trunk: the distance is the union's (TubeModel's), continuous
+  // across the fork, not the value of the nearest axis point (which jumps there).
+  for (const auto& tube : {segmentation::y_bifurcation(40, 30, 0.6, 4.0, 1.5), segmentation::paper_phantom()}) {
+    const relax::CenterlineWallDistance wall(tube.centerline());
+    Vector3d lo, hi;
+    tube.bounds(lo, hi);
+    std::mt19937 rng(7);
+    std::uniform_real_distribution<double> u(0.0, 1.0);
+    for (int i = 0; i < 4000; ++i) {
+      const Vector3d p = lo + Vector3d(u(rng), u(rng), u(rng)).cwiseProduct(hi - lo);
+      EXPECT_NEAR(wall.signed_distance_mm(p), tube.signed_distance(p), 1e-12) << p.transpose();
+    }
+    // Far away (beyond the grid's certified range) too.
+    const Vector3d far = hi + Vector3d(50, -20, 30);
+    EXPECT_NEAR(wall.signed_distance_mm(far), tube.signed_distance(far), 1e-12);
+  }
 }
 
 TEST(Relax, CenterlineWallDistanceGradientFollowsATaper) {

@@ -139,7 +139,12 @@ enum class MeshSign {
   InsideTest,   ///< geometry::SurfaceDistance::inside (ray parity); closed meshes only, slower
 };
 
-/// Signed distance to a triangle surface via geometry::SurfaceDistance (closest point, AABB tree).
+/// Signed distance to a triangle surface (closest point). Queries go through a grid of cells,
+/// filled as they are first visited, that lists for each cell the faces one of which is nearest
+/// to any point in it (half the mean edge wide; near the wall a dozen faces); cells deep inside a
+/// wide lumen, whose lists would be long, use geometry::SurfaceDistance's AABB tree. Exact either
+/// way, and the answer does not depend on earlier queries. Not thread-safe (the grid fills as it
+/// is queried): one object per thread.
 class MeshWallDistance final : public WallDistance {
  public:
   /// Throws InvalidInputError for a mesh without faces or with bad indices.
@@ -184,6 +189,8 @@ struct RelaxOptions {
   int max_iterations = -1;             ///< interior-point iterations; < 0: home_springs.max_iterations
   double step_tolerance_mm = -1.0;     ///< converged when the full step moves no joint more than this;
                                        ///< < 0: home_springs.tolerance_mm
+  double energy_tolerance = 1e-6;      ///< or converged when, at the barrier floor, the undamped Newton
+                                       ///< step would lower the energy by less than this fraction of it
   double wall_tolerance_mm = 1e-5;     ///< accepted approach past r to the wall (mm); the barrier keeps
                                        ///< contacts within half of it
   double angle_tolerance_rad = 1e-9;   ///< accepted bend past theta_max (rad)
