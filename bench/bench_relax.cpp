@@ -180,9 +180,41 @@ void relax_ipopt(benchmark::State& state, const std::string& name) {
   state.counters["solved"] = res.solved ? 1 : 0;
 }
 
+// Cost of one wall-distance query (value and gradient) at points the relaxation visits: the
+// joints of the 500-segment fixture wire and points between them, 0.3 mm jittered (fixed seed).
+void wall_query(benchmark::State& state, const std::string& name) {
+  const Fixture& f = fixture(name, 500);
+  if (!f.missing.empty()) {
+    state.SkipWithError(f.missing.c_str());
+    return;
+  }
+  std::vector<Vector3d> points;
+  std::uint64_t seed = 12345;
+  auto jitter = [&seed] {
+    seed = seed * 6364136223846793005ULL + 1442695040888963407ULL;
+    return (static_cast<double>(seed >> 11) / 9007199254740992.0 - 0.5) * 0.6;
+  };
+  const auto& joints = f.wire.joint_positions_mm;
+  for (std::size_t i = 0; i + 1 < joints.size(); ++i)
+    for (double u : {0.0, 0.5}) points.push_back((1 - u) * joints[i] + u * joints[i + 1] + Vector3d(jitter(), jitter(), jitter()));
+  double sum = 0;
+  for (auto _ : state) {
+    for (const Vector3d& p : points) {
+      Vector3d g;
+      sum += f.wall->evaluate(p, &g);
+    }
+  }
+  benchmark::DoNotOptimize(sum);
+  state.SetItemsProcessed(state.iterations() * static_cast<std::int64_t>(points.size()));
+  state.counters["ns_per_query"] = benchmark::Counter(static_cast<double>(state.iterations() * points.size()),
+                                                      benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
+  for (const std::string name : {"helix", "phantom", "vmtk", "vmtk_cl"})
+    benchmark::RegisterBenchmark(("BM_WallQuery/" + name).c_str(), wall_query, name)->Unit(benchmark::kMicrosecond);
   for (const std::string name : {"helix", "phantom", "vmtk", "vmtk_cl"}) {
     benchmark::RegisterBenchmark(("BM_RelaxGwsim/" + name).c_str(), relax_gwsim, name)
         ->Arg(50)->Arg(100)->Arg(500)->Arg(1000)->Unit(benchmark::kMillisecond);

@@ -182,6 +182,16 @@ struct WallState {
   std::vector<double> s2_d;
 };
 
+// The wall as the solver sees it: exact within `depth` of the wall, max(distance, -depth) deeper
+// (WallDistance::evaluate_near_wall). Every constraint lives near the wall, and far from it a
+// mesh distance costs a walk over the many faces at about the same distance.
+struct NearWall {
+  const WallDistance& wall;
+  double depth_mm;
+  double evaluate(const Vec3& p, Vec3* gradient) const { return wall.evaluate_near_wall(p, gradient, depth_mm); }
+  Mat3 hessian(const Vec3& p) const { return wall.hessian(p); }
+};
+
 // Largest wall values along p0-p1 strictly inside the segment: the parabola through s = 0, 1/2, 1
 // and its vertex; a segment whose estimate comes within `near_level` of the wall (wall value above
 // it) is sampled at 16 intervals (values and slopes) and its two best local maxima refined, as
@@ -201,7 +211,7 @@ struct Sample {
   Vec3 g = Vec3::Zero();
 };
 
-int interior_max(const WallDistance& wall, const Vec3& p0, const Vec3& p1, double d0, double d1, double near_level,
+int interior_max(const NearWall& wall, const Vec3& p0, const Vec3& p1, double d0, double d1, double near_level,
                  std::array<Peak, 2>& peaks) {
   constexpr int K = 16;
   const Vec3 e = p1 - p0;
@@ -283,7 +293,7 @@ int interior_max(const WallDistance& wall, const Vec3& p0, const Vec3& p1, doubl
   return 2;
 }
 
-void eval_walls(const Problem& pb, const WallDistance& wall, const std::vector<Vec3>& P, WallState& ws,
+void eval_walls(const Problem& pb, const NearWall& wall, const std::vector<Vec3>& P, WallState& ws,
                 const std::vector<double>* frozen_s2 = nullptr) {
   const int n = pb.n, f = pb.f;
   ws.joint_d.resize(n + 1);
@@ -362,7 +372,7 @@ struct Con {
 
 class Solver {
  public:
-  Solver(const Problem& pb, const WallDistance& wall, const RelaxOptions& o, int max_iter, double step_tol)
+  Solver(const Problem& pb, const NearWall& wall, const RelaxOptions& o, int max_iter, double step_tol)
       : pb_(pb), wall_(wall), o_(o), max_iter_(max_iter), step_tol_(step_tol), energy_tol_(o.energy_tolerance) {
     const int n = pb.n;
     size_ = kBlock * n;
@@ -1182,7 +1192,7 @@ class Solver {
   }
 
   const Problem& pb_;
-  const WallDistance& wall_;
+  NearWall wall_;
   const RelaxOptions& o_;
   int max_iter_;
   double step_tol_;
@@ -1267,7 +1277,7 @@ void validate_input(const navigation::Guidewire& wire, const RelaxOptions& o) {
   require(o.max_line_search_steps >= 1, "max_line_search_steps", "must be >= 1");
 }
 
-double wall_violation_of(const Problem& pb, const WallDistance& wall, const std::vector<Vec3>& P) {
+double wall_violation_of(const Problem& pb, const NearWall& wall, const std::vector<Vec3>& P) {
   if (pb.n <= 0) return 0.0;
   WallState ws;
   eval_walls(pb, wall, P, ws);
@@ -1329,10 +1339,13 @@ RelaxResult relax(const navigation::Guidewire& input, const WallDistance& wall, 
   const double step_tol = options.step_tolerance_mm >= 0 ? options.step_tolerance_mm : hs.tolerance_mm;
 
   std::vector<Vec3> P = res.wire.joint_positions_mm;
+  // Deeper than this no constraint can come near its bound within a step (steps move a joint
+  // at most 4 l, segments reach l / 2 beyond their ends).
+  const NearWall near_wall{wall, pb.r + 2.0 * pb.l + 1.0};
   if (pb.n <= 0 || (pb.k == 0.0 && pb.kh == 0.0)) {
     res.status = RelaxStatus::NothingToRelax;
   } else {
-    Solver solver(pb, wall, options, max_iter, step_tol);
+    Solver solver(pb, near_wall, options, max_iter, step_tol);
     res.status = solver.run(P, res.iterations, res.factorizations, res.last_step_mm);
     res.active_constraints = solver.active_count();
     res.start_feasible = solver.start_feasible();
@@ -1350,7 +1363,7 @@ RelaxResult relax(const navigation::Guidewire& input, const WallDistance& wall, 
   }
   res.bending_energy_after_nmm = navigation::bending_energy(res.wire);
   res.energy_after_nmm = res.bending_energy_after_nmm + home_spring_energy(res.wire);
-  res.max_wall_violation_mm = wall_violation_of(pb, wall, res.wire.joint_positions_mm);
+  res.max_wall_violation_mm = wall_violation_of(pb, near_wall, res.wire.joint_positions_mm);
   res.max_angle_violation_rad = std::max(0.0, navigation::max_free_joint_deviation(res.wire) - pb.theta_max);
   res.max_length_error = length_error(res.wire);
   res.time_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();

@@ -15,6 +15,8 @@
 #include <unordered_map>
 #include <utility>
 #include <vector>
+#include <cstdio>
+#include <cstdlib>
 
 namespace gwsim::relax {
 
@@ -30,6 +32,15 @@ Eigen::Matrix3d WallDistance::hessian(const Eigen::Vector3d& p) const {
     H.col(a) = (gp - gm) / (2 * h);
   }
   return 0.5 * (H + H.transpose());
+}
+
+double WallDistance::evaluate_near_wall(const Eigen::Vector3d& p, Eigen::Vector3d* gradient, double depth_mm) const {
+  const double d = evaluate(p, gradient);
+  if (d < -depth_mm) {
+    if (gradient) gradient->setZero();
+    return -depth_mm;
+  }
+  return d;
 }
 
 CallableWallDistance CallableWallDistance::from_value(Value value, double gradient_step_mm) {
@@ -90,9 +101,11 @@ Eigen::Vector3d closest_on_triangle(const Eigen::Vector3d& p, const Eigen::Vecto
 // Closest-point queries through a lazily filled grid of candidate faces. For a cell of centre c
 // and half diagonal e whose centre lies D from the surface, the face nearest to any point of the
 // cell lies within D + 2e of c (it is within D + e of the point): those faces are the cell's
-// candidates, and a query scans them instead of walking the AABB tree. Cells deep inside a wide
-// lumen would collect hundreds of faces; they keep using the tree. The cell contents are a pure
-// function of the cell, so answers do not depend on the order of the queries.
+// candidates, and a query scans them instead of walking the AABB tree (which, for points a few
+// millimetres inside a wide lumen, visits the many faces at about the same distance). Cells whose
+// lists would be long (deep inside a wide lumen) keep using the tree, or, for
+// evaluate_near_wall, answer -depth when all their points are deeper. The contents of a cell are
+// a pure function of the cell, so answers do not depend on the order of the queries.
 struct MeshWallDistance::Impl {
   geometry::SurfaceDistance surface;
   std::vector<Eigen::Vector3d> vertices;
@@ -100,13 +113,25 @@ struct MeshWallDistance::Impl {
   std::vector<Eigen::Vector3d> face_normals;  // unit, pointing out of the lumen
   MeshSign sign;
   double h = 1, inv_h = 1, half_diagonal = 0.5;
-  static constexpr int kMaxCandidates = 48;
+  static constexpr int kMaxCandidates = 128;
   struct Cell {
-    int begin = 0, count = -1;  // range in candidates; count < 0: use the tree
+    Eigen::Vector3d centre{0, 0, 0};
+    double centre_distance = 0;  // unsigned distance of the centre to the surface
+    bool centre_inside = false;
+    bool indexable = true;  // within the 21-bit key range
+    int begin = 0, count = -1;  // candidate range; -1: not listed yet, -2: too many (use the tree)
   };
   mutable std::unordered_map<std::uint64_t, Cell> cells;
   mutable std::vector<int> candidates;
   mutable std::vector<int> scratch;
+  mutable long n_tree = 0, n_list = 0, n_deep = 0, n_cells = 0;
+  ~Impl() {
+    if (std::getenv("GWSIM_WALL_DEBUG")) {
+      long too_many = 0, listed = 0, sum = 0;
+      for (auto& [k, c] : cells) { if (c.count == -2) ++too_many; if (c.count >= 0) ++listed, sum += c.count; }
+      std::fprintf(stderr, "h %.3f cells %zu too_many %ld listed %ld mean %.1f | queries tree %ld list %ld deep %ld\n", h, cells.size(), too_many, listed, listed ? double(sum) / listed : 0.0, n_tree, n_list, n_deep);
+    }
+  }
 
   Impl(const TriangleMesh& mesh, MeshSign s) : surface(mesh), vertices(mesh.vertices), faces(mesh.faces), sign(s) {
     face_normals.resize(mesh.faces.size());
@@ -124,45 +149,64 @@ struct MeshWallDistance::Impl {
     }
     if (volume6 < 0)
       for (auto& n : face_normals) n = -n;
-    // Cells of half the mean edge: a cell near the wall then holds about a dozen faces.
+    // Cells of half the mean edge: a cell near the wall then lists about a dozen faces.
     h = std::clamp(0.5 * edge_sum / (3.0 * static_cast<double>(mesh.faces.size())), 0.05, 5.0);
     inv_h = 1.0 / h;
     half_diagonal = 0.5 * std::sqrt(3.0) * h;
   }
 
-  const Cell& cell_of(const Eigen::Vector3d& p, std::uint64_t& key_out) const {
+  // Sign of p from its closest point and face (MeshSign).
+  double sign_of(const Eigen::Vector3d& p, const Eigen::Vector3d& point, int face) const {
+    if (sign == MeshSign::InsideTest) return surface.inside(p) ? -1.0 : 1.0;
+    return (p - point).dot(face_normals[static_cast<std::size_t>(face)]) < 0 ? -1.0 : 1.0;
+  }
+
+  Cell& cell_of(const Eigen::Vector3d& p) const {
     const long x = static_cast<long>(std::floor(p.x() * inv_h)), y = static_cast<long>(std::floor(p.y() * inv_h)),
                z = static_cast<long>(std::floor(p.z() * inv_h));
     const std::uint64_t key = (static_cast<std::uint64_t>(x & 0x1FFFFF) << 42) |
                               (static_cast<std::uint64_t>(y & 0x1FFFFF) << 21) | static_cast<std::uint64_t>(z & 0x1FFFFF);
-    key_out = key;
+    const bool indexable = std::abs(x) < (1L << 20) && std::abs(y) < (1L << 20) && std::abs(z) < (1L << 20);
+    if (!indexable) {
+      static thread_local Cell far;  // beyond the key range: the tree, every time
+      far = Cell{};
+      far.indexable = false;
+      far.count = -2;
+      return far;
+    }
     const auto it = cells.find(key);
     if (it != cells.end()) return it->second;
     Cell cell;
-    // Far outside the 21-bit index range (or a wrapped key): always the tree.
-    if (std::abs(x) < (1L << 20) && std::abs(y) < (1L << 20) && std::abs(z) < (1L << 20)) {
-      const Eigen::Vector3d centre((x + 0.5) * h, (y + 0.5) * h, (z + 0.5) * h);
-      const double d = surface.closest(centre).distance_mm;
-      surface.faces_within(centre, d + 2 * half_diagonal + 1e-9 * (1 + d), scratch);
-      if (!scratch.empty() && static_cast<int>(scratch.size()) <= kMaxCandidates) {
-        cell.begin = static_cast<int>(candidates.size());
-        cell.count = static_cast<int>(scratch.size());
-        candidates.insert(candidates.end(), scratch.begin(), scratch.end());
-      }
-    }
+    cell.centre = Eigen::Vector3d((x + 0.5) * h, (y + 0.5) * h, (z + 0.5) * h);
+    const geometry::SurfaceDistance::Closest c = surface.closest(cell.centre);
+    cell.centre_distance = c.distance_mm;
+    cell.centre_inside = sign_of(cell.centre, c.point_mm, c.face) < 0;
     return cells.emplace(key, cell).first->second;
   }
 
+  void list_candidates(Cell& cell) const {
+    surface.faces_within(cell.centre, cell.centre_distance + 2 * half_diagonal + 1e-9 * (1 + cell.centre_distance),
+                         scratch);
+    if (scratch.empty() || static_cast<int>(scratch.size()) > kMaxCandidates) {
+      cell.count = -2;
+      return;
+    }
+    cell.begin = static_cast<int>(candidates.size());
+    cell.count = static_cast<int>(scratch.size());
+    candidates.insert(candidates.end(), scratch.begin(), scratch.end());
+  }
+
   // Closest face and point (ties: the lower face index).
-  void closest(const Eigen::Vector3d& p, Eigen::Vector3d& point, int& face) const {
-    std::uint64_t key;
-    const Cell& cell = cell_of(p, key);
+  void closest(const Eigen::Vector3d& p, Cell& cell, Eigen::Vector3d& point, int& face) const {
+    if (cell.count == -1) list_candidates(cell);
     if (cell.count < 0) {
+      ++n_tree;
       const geometry::SurfaceDistance::Closest c = surface.closest(p);
       point = c.point_mm;
       face = c.face;
       return;
     }
+    ++n_list;
     double best = std::numeric_limits<double>::infinity();
     for (int k = cell.begin; k < cell.begin + cell.count; ++k) {
       const int f = candidates[static_cast<std::size_t>(k)];
@@ -171,6 +215,18 @@ struct MeshWallDistance::Impl {
       const double d2 = (p - q).squaredNorm();
       if (d2 < best) best = d2, point = q, face = f;
     }
+  }
+
+  double evaluate(const Eigen::Vector3d& p, Cell& cell, Eigen::Vector3d* gradient) const {
+    Eigen::Vector3d point;
+    int face = -1;
+    closest(p, cell, point, face);
+    const Eigen::Vector3d diff = p - point;
+    const double dist = diff.norm();
+    const double s = sign_of(p, point, face);
+    if (gradient)
+      *gradient = dist > 1e-12 ? Eigen::Vector3d(s * diff / dist) : face_normals[static_cast<std::size_t>(face)];
+    return s * dist;
   }
 };
 
@@ -181,17 +237,24 @@ MeshWallDistance::MeshWallDistance(MeshWallDistance&&) noexcept = default;
 MeshWallDistance& MeshWallDistance::operator=(MeshWallDistance&&) noexcept = default;
 
 double MeshWallDistance::evaluate(const Eigen::Vector3d& p, Eigen::Vector3d* gradient) const {
-  Eigen::Vector3d point;
-  int face = -1;
-  impl_->closest(p, point, face);
-  const Eigen::Vector3d diff = p - point;
-  const double dist = diff.norm();
-  const Eigen::Vector3d& n = impl_->face_normals[static_cast<std::size_t>(face)];
-  double sign;
-  if (impl_->sign == MeshSign::InsideTest) sign = impl_->surface.inside(p) ? -1.0 : 1.0;
-  else sign = diff.dot(n) < 0 ? -1.0 : 1.0;
-  if (gradient) *gradient = dist > 1e-12 ? Eigen::Vector3d(sign * diff / dist) : n;
-  return sign * dist;
+  return impl_->evaluate(p, impl_->cell_of(p), gradient);
+}
+
+double MeshWallDistance::evaluate_near_wall(const Eigen::Vector3d& p, Eigen::Vector3d* gradient,
+                                            double depth_mm) const {
+  Impl::Cell& cell = impl_->cell_of(p);
+  // Every point of the cell is at least centre_distance - e from the surface, on the centre's side.
+  if (cell.indexable && cell.centre_inside && cell.centre_distance - impl_->half_diagonal >= depth_mm) {
+    ++impl_->n_deep;
+    if (gradient) gradient->setZero();
+    return -depth_mm;
+  }
+  const double d = impl_->evaluate(p, cell, gradient);
+  if (d < -depth_mm) {
+    if (gradient) gradient->setZero();
+    return -depth_mm;
+  }
+  return d;
 }
 
 // ---------------------------------------------------------------------------------------------

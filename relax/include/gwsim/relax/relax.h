@@ -106,6 +106,11 @@ class WallDistance {
   /// gradient of the signed distance (about unit length, pointing out of the lumen).
   virtual double evaluate(const Eigen::Vector3d& p_mm, Eigen::Vector3d* gradient) const = 0;
   double signed_distance_mm(const Eigen::Vector3d& p_mm) const { return evaluate(p_mm, nullptr); }
+  /// max(signed distance, -depth_mm) and its gradient (zero where clamped): exact near the wall
+  /// and outside, `-depth_mm` deeper inside the lumen, where the relaxation needs no more.
+  /// Default: evaluate() and clamp; implementations for which deep points are costly answer
+  /// them without the exact distance.
+  virtual double evaluate_near_wall(const Eigen::Vector3d& p_mm, Eigen::Vector3d* gradient, double depth_mm) const;
   /// Hessian of the signed distance at `p_mm` (1/mm): the wall's curvature, used to weight
   /// contact forces in the Newton model. Default: central differences of the gradient with a
   /// 1e-4 mm step; override when a closed form is at hand.
@@ -154,6 +159,8 @@ class MeshWallDistance final : public WallDistance {
   MeshWallDistance& operator=(MeshWallDistance&&) noexcept;
 
   double evaluate(const Eigen::Vector3d& p_mm, Eigen::Vector3d* gradient) const override;
+  /// A cell whose points all lie deeper than `depth_mm` answers without a closest-point search.
+  double evaluate_near_wall(const Eigen::Vector3d& p_mm, Eigen::Vector3d* gradient, double depth_mm) const override;
 
  private:
   struct Impl;
