@@ -211,8 +211,8 @@ struct Sample {
   Vec3 g = Vec3::Zero();
 };
 
-int interior_max(const NearWall& wall, const Vec3& p0, const Vec3& p1, double d0, double d1, double near_level,
-                 std::array<Peak, 2>& peaks) {
+int interior_max(const NearWall& wall, const Vec3& p0, const Vec3& p1, double d0, double d1, const Vec3& g0,
+                 const Vec3& g1, double near_level, std::array<Peak, 2>& peaks) {
   constexpr int K = 16;
   const Vec3 e = p1 - p0;
   auto at = [&](double s) {
@@ -222,6 +222,7 @@ int interior_max(const NearWall& wall, const Vec3& p0, const Vec3& p1, double d0
     x.m = x.g.dot(e);
     return x;
   };
+  const Sample first{0.0, d0, g0.dot(e), g0}, last{1.0, d1, g1.dot(e), g1};
   const Sample mid = at(0.5);
   Peak best{0.5, mid.d, mid.g};
   const double A = 2 * d0 - 4 * mid.d + 2 * d1, B = -3 * d0 + 4 * mid.d - d1;
@@ -233,24 +234,21 @@ int interior_max(const NearWall& wall, const Vec3& p0, const Vec3& p1, double d0
     }
   }
   Peak second;
-  // Only where the wall values bend down along the segment can the interior beat the ends.
-  if (A < 0 && std::max({best.d, d0, d1}) > near_level) {
+  // Only where the values bend down (a concave parabola) or the slopes turn from rising to
+  // falling somewhere among the ends and the middle can the interior beat the ends.
+  const bool turns = (first.m > 0 && (mid.m < 0 || last.m < 0)) || (mid.m > 0 && last.m < 0);
+  if ((A < 0 || turns) && std::max({best.d, d0, d1}) > near_level) {
     std::array<Sample, K + 1> v{};
-    for (int k = 0; k <= K; ++k) v[k] = k == K / 2 ? mid : at(static_cast<double>(k) / K);
-    std::array<int, 2> top = {-1, -1};
-    for (int k = 1; k < K; ++k) {
-      if (v[k].d < v[k - 1].d || v[k].d < v[k + 1].d) continue;
-      if (top[0] < 0 || v[k].d > v[top[0]].d) top[1] = top[0], top[0] = k;
-      else if (top[1] < 0 || v[k].d > v[top[1]].d) top[1] = k;
-    }
+    v[0] = first;
+    v[K] = last;
+    for (int k = 1; k < K; ++k) v[k] = k == K / 2 ? mid : at(static_cast<double>(k) / K);
     // A peak bracketed by a rising and a falling sample: the crossing of their tangents (exact
     // for a crease between two straight pieces, superlinear for smooth ones), safeguarded by
-    // bisection, until the bracket is below 1e-7 mm of travel (the wall is 1-Lipschitz, so no
-    // value in it can exceed the best by more). The last rising / falling samples give the
-    // one-sided gradients.
+    // bisection, until the bracket is below 1e-7 mm of travel. The last rising / falling
+    // samples give the one-sided gradients.
     const double stop_width = 1e-7 / std::max(e.norm(), 1e-12);
-    auto refine = [&](Sample lo, Sample hi, Peak start) {
-      Peak local = start;
+    auto refine = [&](Sample lo, Sample hi) {
+      Peak local{lo.d >= hi.d ? lo.s : hi.s, std::max(lo.d, hi.d), lo.d >= hi.d ? lo.g : hi.g};
       for (int it = 0; it < 30 && hi.s - lo.s > stop_width; ++it) {
         double s = (hi.d - lo.d + lo.m * lo.s - hi.m * hi.s) / (lo.m - hi.m);
         const double w = hi.s - lo.s;
@@ -261,29 +259,37 @@ int interior_max(const NearWall& wall, const Vec3& p0, const Vec3& p1, double d0
         else if (x.m < 0) hi = x;
         else return local;  // stationary: a smooth maximum, its own gradient
       }
-      if (lo.d > local.d) local = {lo.s, lo.d, lo.g};
-      if (hi.d > local.d) local = {hi.s, hi.d, hi.g};
       const double lambda = -hi.m / (lo.m - hi.m);
       local.g = lambda * lo.g + (1 - lambda) * hi.g;
       return local;
     };
-    auto refine_at = [&](int k) {
-      const Peak start{v[k].s, v[k].d, v[k].g};
-      if (v[k].m > 0 && v[k + 1].m < 0) return refine(v[k], v[k + 1], start);
-      if (v[k].m < 0 && v[k - 1].m > 0) return refine(v[k - 1], v[k], start);
-      if (v[k].m == 0) return start;
-      // Slopes that do not bracket (a wall value that is not differentiable along here): the
-      // sample itself.
-      return start;
+    // Every rise-to-fall between neighbouring samples holds a local maximum (a crease can hide
+    // between samples whose values do not show it). Refined in order of their upper bound (the
+    // wall is 1-Lipschitz in space; 1.5 allows for a tapering tube's radius slope), and only
+    // while that bound can still matter.
+    const double L = 1.5 * e.norm();
+    struct Bracket {
+      int k;
+      double upper;
     };
-    std::array<Peak, 3> found;
+    std::array<Bracket, K> brackets{};
     int count = 0;
-    for (int t : top)
-      if (t > 0) found[count++] = refine_at(t);
-    for (int i = 0; i < count; ++i)
-      if (found[i].d > best.d) best = found[i];
-    for (int i = 0; i < count; ++i)
-      if (std::abs(found[i].s - best.s) > 1.0 / K && found[i].d > second.d) second = found[i];
+    for (int k = 0; k < K; ++k)
+      if (v[k].m > 0 && v[k + 1].m < 0)
+        brackets[count++] = {k, 0.5 * (v[k].d + v[k + 1].d + L / K)};
+    std::sort(brackets.begin(), brackets.begin() + count,
+              [](const Bracket& a, const Bracket& b) { return a.upper > b.upper || (a.upper == b.upper && a.k < b.k); });
+    for (int i = 0; i < count; ++i) {
+      if (!(brackets[i].upper > std::max(second.d, near_level))) break;
+      const Peak found = refine(v[brackets[i].k], v[brackets[i].k + 1]);
+      if (found.d > best.d) {
+        if (std::abs(best.s - found.s) > 1.0 / K) second = best;
+        best = found;
+      } else if (std::abs(found.s - best.s) > 1.0 / K && found.d > second.d) {
+        second = found;
+      }
+    }
+    if (std::abs(second.s - best.s) <= 1.0 / K) second = Peak{};
   }
   const double ends = std::max(d0, d1);
   if (!(best.d > ends) || best.s <= 0.0 || best.s >= 1.0) return 0;
@@ -309,14 +315,14 @@ void eval_walls(const Problem& pb, const NearWall& wall, const std::vector<Vec3>
   ws.seg2_g.resize(n);
   ws.s2_d.assign(n, -std::numeric_limits<double>::infinity());
   const double near_level = -pb.r - 0.02 * pb.l;
-  for (int a = 0; a <= n; ++a) ws.joint_d[a] = wall.evaluate(P[f + a], a > 0 ? &ws.joint_g[a] : nullptr);
+  for (int a = 0; a <= n; ++a) ws.joint_d[a] = wall.evaluate(P[f + a], &ws.joint_g[a]);
   for (int a = 0; a < n; ++a) {
     const double d0 = ws.joint_d[a], d1 = ws.joint_d[a + 1];
     const Vec3& p0 = P[f + a];
     const Vec3 e = P[f + a + 1] - p0;
     ws.seg_max[a] = std::max(d0, d1);
     std::array<Peak, 2> peaks;
-    const int found = interior_max(wall, p0, P[f + a + 1], d0, d1, near_level, peaks);
+    const int found = interior_max(wall, p0, P[f + a + 1], d0, d1, ws.joint_g[a], ws.joint_g[a + 1], near_level, peaks);
     if (found >= 1) {
       ws.seg_interior[a] = 1;
       ws.seg_s[a] = peaks[0].s;
@@ -422,7 +428,17 @@ class Solver {
     last_step = 0;
     RelaxStatus status = RelaxStatus::MaxIterations;
     std::vector<Vec3> trial, best = P;
+    const std::vector<Vec3> start = P;
     start_feasible_ = all_ok();
+    if (debug_ && !start_feasible_) {
+      double worst[kKinds] = {0, 0, 0, 0};
+      for (int k = 0; k < kKinds; ++k)
+        for (int b = 0; b < pb_.n; ++b)
+          if (cons_[k][b].penalty) worst[k] = std::max(worst[k], value(k, b, es, ws));
+      double seg = 0;
+      for (int b = 0; b < pb_.n; ++b) if (!seg_ok_[b]) seg = std::max(seg, ws.seg_max[b] + pb_.r);
+      std::fprintf(stderr, "infeasible start: W %.3g T %.3g S %.3g\n", worst[kW], worst[kT], seg);
+    }
     double best_energy = start_feasible_ ? es.total() : std::numeric_limits<double>::infinity();
     std::vector<double> z_plus(static_cast<std::size_t>(kKinds * n), 0.0);
     std::vector<double> merit_history;  // barrier merit after each accepted step at the current mu
@@ -438,21 +454,23 @@ class Solver {
       };
       if (feasible)
         while (mu_ > mu_min && barrier_error(P, es) <= 10.0 * mu_ / e_scale_) decrease_mu();
-      // Stagnation: the last few accepted steps together lowered the barrier merit by less than
-      // mu (the barrier problem is solved as well as the steps can tell: next mu) or, at the
-      // floor, the energy by less than a tenth of the energy tolerance (converged). Contacts that
-      // slide over creases of the wall keep the optimality error and the damped steps from ever
-      // becoming small, although nothing changes any more.
-      if (feasible) {
-        const std::size_t window = mu_ > mu_min ? 3 : 5;
-        if (merit_history.size() > window) {
-          const double drop = merit_history[merit_history.size() - 1 - window] - merit_history.back();
-          if (mu_ > mu_min && drop <= mu_) {
-            decrease_mu();
-          } else if (mu_ <= mu_min && drop <= 0.1 * energy_tol_ * es.total()) {
-            status = RelaxStatus::Converged;
-            break;
-          }
+      // Stagnation at the floor: the last 5 accepted steps together lowered the energy by less than
+      // a tenth of the energy tolerance. Contacts that slide over creases of the wall keep the
+      // optimality error and the damped steps from ever becoming small, although nothing changes
+      // any more.
+      if (feasible && mu_ <= mu_min && merit_history.size() > 5) {
+        const double drop = merit_history[merit_history.size() - 6] - merit_history.back();
+        if (drop <= 0.1 * energy_tol_ * es.total()) {
+          status = RelaxStatus::Converged;
+          break;
+        }
+      } else if (merit_history.size() > 8) {
+        // Restoring an infeasible start that no longer makes progress (a wire pushed through the
+        // wall cannot always be pulled back by penalties): give up rather than crawl.
+        const double drop = merit_history[merit_history.size() - 9] - merit_history.back();
+        if (drop <= 1e-6 * std::abs(merit_history.back())) {
+          status = RelaxStatus::LineSearchFailed;
+          break;
         }
       }
       double phi = 0;
@@ -536,11 +554,6 @@ class Solver {
         alpha = a_max;
         for (int ls = 0; ls < o_.max_line_search_steps; ++ls, alpha *= 0.5) {
           make_trial(P, alpha, trial);
-          if (debug_) {
-            double mx = 0; int at = -1;
-            for (int b = 0; b < n; ++b) { const double d = (trial[pb_.f + 1 + b] - P[pb_.f + 1 + b] - alpha * step_[b]).norm(); if (d > mx) mx = d, at = b; }
-            std::fprintf(stderr, "  trial alpha %.3g soc-move %.3g at %d\n", alpha, mx, at);
-          }
           exact_energy(pb_, trial, true, es_t);
           eval_walls(pb_, wall_, trial, ws_t, &frozen_s2_);
           if (!admissible(es_t, ws_t)) {
@@ -565,7 +578,6 @@ class Solver {
             if (!ok) continue;
           }
           const double phi_t = merit(es_t, ws_t, nullptr);
-          if (debug_) std::fprintf(stderr, "  ls alpha %.3g phi_t-phi %.3g armijo %.3g\n", alpha, phi_t - phi, 1e-4 * alpha * std::min(slope, 0.0));
           if (!std::isfinite(phi_t)) continue;
           if (phi_t <= phi + 1e-4 * alpha * std::min(slope, 0.0) &&
               (phi_t < phi || (at_floor && phi_t <= phi))) {
@@ -593,7 +605,7 @@ class Solver {
               if (c.present && !c.penalty) c.z += a_z * (z_plus[k * n + b] - c.z);
             }
           for (int b = 0; b < n; ++b) nu_[b] = sol_[kBlock * b + 3];
-        } else if (feasible && alpha * move <= 10 * step_tol_) {
+        } else if (feasible && move <= 10 * step_tol_) {
           // No acceptable step although the model's is tiny: a KKT point of this barrier problem
           // to rounding (merit changes at the noise level of its many log terms).
           if (mu_ > mu_min) {
@@ -601,6 +613,12 @@ class Solver {
           } else {
             converged = true;
           }
+        } else if (feasible && retry == 5 && mu_ > mu_min) {
+          // Levenberg damping did not help either: the barrier problem is solved as far as its
+          // steps can tell. The next mu, with the damping reset (a new model).
+          decrease_mu();
+          tau = tau_min;
+          retry = -1;
         } else {
           tau = std::max(tau * 100, 1e-6 * h_scale_);
         }
@@ -633,12 +651,17 @@ class Solver {
         break;
       }
     }
+    // A start that could not be restored comes back as it was (no half-restored wire).
+    if (!std::isfinite(best_energy) && !all_ok()) {
+      P = start;
+      if (status == RelaxStatus::Converged || status == RelaxStatus::MaxIterations) status = RelaxStatus::LineSearchFailed;
+    }
     // The lowest-energy feasible iterate (the start included when it was feasible): the barrier
     // keeps contacts a distance mu / z off the wall, so a start already at the optimum must not
     // come back a rounding error worse.
     if (std::isfinite(best_energy) && best_energy < energy_of(P)) P = best;
     factorizations = factorizations_;
-    if (debug_) std::fprintf(stderr, "done it %d status %d feasible_start %d\n", iterations, static_cast<int>(status), start_feasible_ ? 1 : 0);
+    if (debug_) std::fprintf(stderr, "done it %d status %d feasible_start %d fact %d E %.6g\n", iterations, static_cast<int>(status), start_feasible_ ? 1 : 0, factorizations_, energy_of(P));
     return status;
   }
 
@@ -856,17 +879,11 @@ class Solver {
   bool admissible(const ExactState& es, const WallState& ws) const {
     const int n = pb_.n;
     for (int b = 0; b < n; ++b) {
-      if (seg_ok_[b] && !(ws.seg_max[b] + pb_.r < seg_bound_[b])) {
-        if (debug_) std::fprintf(stderr, "  inadm S b %d interior %d v %.3g bound %.3g present %d s_trial %.4f s_now %.4f v_now %.3g lin %.3g\n", b, ws.seg_interior[b], ws.seg_max[b] + pb_.r, seg_bound_[b], cons_[kS][b].present ? 1 : 0, ws.seg_s[b], cons_[kS][b].s_param, cons_[kS][b].v, lin_change(cons_[kS][b], b));
-        return false;
-      }
+      if (seg_ok_[b] && !(ws.seg_max[b] + pb_.r < seg_bound_[b])) return false;
       for (int k = 0; k < kKinds; ++k) {
         const Con& c = cons_[k][b];
         if (is_segment_kind(k) || c.penalty || (k == kT && pb_.f + b < 1)) continue;
-        if (!(value(k, b, es, ws) < c.bound)) {
-          if (debug_) std::fprintf(stderr, "  inadm %d b %d v %.3g bound %.3g\n", k, b, value(k, b, es, ws), c.bound);
-          return false;
-        }
+        if (!(value(k, b, es, ws) < c.bound)) return false;
       }
     }
     return true;

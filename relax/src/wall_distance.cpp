@@ -15,8 +15,6 @@
 #include <unordered_map>
 #include <utility>
 #include <vector>
-#include <cstdio>
-#include <cstdlib>
 
 namespace gwsim::relax {
 
@@ -124,14 +122,6 @@ struct MeshWallDistance::Impl {
   mutable std::unordered_map<std::uint64_t, Cell> cells;
   mutable std::vector<int> candidates;
   mutable std::vector<int> scratch;
-  mutable long n_tree = 0, n_list = 0, n_deep = 0, n_cells = 0;
-  ~Impl() {
-    if (std::getenv("GWSIM_WALL_DEBUG")) {
-      long too_many = 0, listed = 0, sum = 0;
-      for (auto& [k, c] : cells) { if (c.count == -2) ++too_many; if (c.count >= 0) ++listed, sum += c.count; }
-      std::fprintf(stderr, "h %.3f cells %zu too_many %ld listed %ld mean %.1f | queries tree %ld list %ld deep %ld\n", h, cells.size(), too_many, listed, listed ? double(sum) / listed : 0.0, n_tree, n_list, n_deep);
-    }
-  }
 
   Impl(const TriangleMesh& mesh, MeshSign s) : surface(mesh), vertices(mesh.vertices), faces(mesh.faces), sign(s) {
     face_normals.resize(mesh.faces.size());
@@ -200,14 +190,14 @@ struct MeshWallDistance::Impl {
   void closest(const Eigen::Vector3d& p, Cell& cell, Eigen::Vector3d& point, int& face) const {
     if (cell.count == -1) list_candidates(cell);
     if (cell.count < 0) {
-      ++n_tree;
       const geometry::SurfaceDistance::Closest c = surface.closest(p);
       point = c.point_mm;
       face = c.face;
       return;
     }
-    ++n_list;
     double best = std::numeric_limits<double>::infinity();
+    face = candidates[static_cast<std::size_t>(cell.begin)];
+    point = vertices[faces[static_cast<std::size_t>(face)][0]];
     for (int k = cell.begin; k < cell.begin + cell.count; ++k) {
       const int f = candidates[static_cast<std::size_t>(k)];
       const auto& t = faces[static_cast<std::size_t>(f)];
@@ -245,7 +235,6 @@ double MeshWallDistance::evaluate_near_wall(const Eigen::Vector3d& p, Eigen::Vec
   Impl::Cell& cell = impl_->cell_of(p);
   // Every point of the cell is at least centre_distance - e from the surface, on the centre's side.
   if (cell.indexable && cell.centre_inside && cell.centre_distance - impl_->half_diagonal >= depth_mm) {
-    ++impl_->n_deep;
     if (gradient) gradient->setZero();
     return -depth_mm;
   }

@@ -26,10 +26,18 @@
 // joint. The inequalities are, per free joint j (block a):
 //   W  dist(p_j) + r < b_W                       (the joint)
 //   S  dist(q) + r < b_S, q = the point of segment (p_{j-1}, p_j) nearest the wall, when that
-//      lies strictly inside the segment (1-D search: parabola through s = 0, 1/2, 1; near the
-//      wall 16 samples and golden-section refinement of the two best local maxima)
+//      lies strictly inside the segment (1-D search: parabola through s = 0, 1/2, 1 and the
+//      slopes there; near the wall 16 samples with slopes, and every rise-to-fall between
+//      neighbouring samples whose Lipschitz bound can matter refined by the crossing of the
+//      tangents, safeguarded by bisection, to 1e-7 mm). Its gradient is Danskin's: at a crease of
+//      the wall (polyline tubes and meshes are made of them) the two one-sided gradients combined
+//      so that the result is stationary along the segment.
+//   S2 the same at a second, distinct local maximum under the segment when one comes near the
+//      wall (two creases under one segment), held at its parameter until the next iterate
 //   T  s_theta (|d_i|^2 - u_max) < 0, i = j - 1 (chord form of |theta_i - rest_i| <= theta_max)
-// with b_W = b_S = wall_tolerance_mm / 2. Every iterate is strictly feasible; the barrier problem
+// with b_W = b_S = wall_tolerance_mm / 2. dist is WallDistance::evaluate_near_wall with a depth of
+// r + 2 l + 1 mm: exact near the wall, clamped deeper, where no constraint can come near its
+// bound within a step. Every iterate is strictly feasible; the barrier problem
 //   minimise  phi_mu(p) = E(p) - mu sum log(slack)   subject to the lengths
 // is solved by Newton steps on its primal-dual optimality conditions (slack * z = mu), the
 // multipliers z condensed into the Hessian (weight z / slack per constraint row, force mu / slack).
@@ -45,7 +53,9 @@
 // quasi-definite, symbolic analysis once per call) with one step of iterative refinement.
 // mu follows IPOPT's monotone rule: start 1e-4 e_s, e_s = (k + k_h l^2), and once the barrier
 // problem is solved to 10 mu (dual residual and slack * z - mu), or its Newton step is below the
-// step tolerance, mu <- max(1e-11 e_s, min(mu / 5, mu^1.5)). The multipliers take the fraction-
+// step tolerance, or (after a step at this mu) the undamped Newton step would lower the merit by
+// less than mu (sliding over creases keeps the optimality error from ever getting small), or no
+// step is acceptable even with Levenberg damping, mu <- max(1e-11 e_s, min(mu / 5, mu^1.5)). The multipliers take the fraction-
 // to-the-boundary step and stay within 1e10 of mu / slack.
 // Line search on phi_mu (Armijo), from the largest step that keeps the linearised slacks >= 1% of
 // theirs and moves no joint more than max_step_mm (4 l): every segment of x + alpha dx is first
@@ -61,8 +71,10 @@
 // factorisation; lengths stay exact). Only when that trial is still inadmissible is it projected
 // back once or twice (one Newton step on the violated constraints linearised at the trial point,
 // weighted far above the model, refactorised) before the step is halved. Converged when mu is at
-// its floor and the undamped Newton step moves no joint more than the step tolerance (or no step
-// is acceptable at rounding level). The result is the
+// its floor and the undamped Newton step moves no joint more than the step tolerance, or would
+// lower the energy by less than RelaxOptions::energy_tolerance of it, or the last 5 steps together
+// lowered it by less than a tenth of that (or no step is acceptable and the model's own step is
+// within 10 step tolerances). The result is the
 // lowest-energy feasible iterate, so a start that is already optimal does not come back worse.
 // Inside the lumen the energy of the result never exceeds the start's; contacts end mu / z (about
 // 1e-9 mm) inside their bound.
@@ -167,12 +179,12 @@ class MeshWallDistance final : public WallDistance {
   std::unique_ptr<Impl> impl_;
 };
 
-/// Signed distance to a tube around a centerline: |p - c(p)| - radius(c(p)), c(p) the nearest
-/// centerline point, radius interpolated from the nodes. Points within 1.25 max radius of the
-/// centerline are answered from a uniform grid of segments, farther ones by
-/// geometry::CenterlineIndex. Exact for a
-/// constant-radius tube; the gradient includes the radius slope along tapering segments (the
-/// Hessian ignores it).
+/// Signed distance to the tube around a centerline: the union of tapered capsules, one per
+/// centerline segment, min over segments of |p - c_s(p)| - radius(c_s(p)) (c_s(p) the segment's
+/// point nearest p, radius interpolated between its nodes): segmentation::TubeModel::
+/// signed_distance of the same polylines, continuous across forks. Points within 1.25 max radius
+/// of the centerline are answered from a uniform grid of segments, farther ones by scanning every
+/// segment. The gradient includes the radius slope along tapering segments (the Hessian ignores it).
 class CenterlineWallDistance final : public WallDistance {
  public:
   /// Throws InvalidInputError for a centerline without branches or with a radius <= 0.
