@@ -464,7 +464,7 @@ class Solver {
           status = RelaxStatus::Converged;
           break;
         }
-      } else if (merit_history.size() > 8) {
+      } else if (!feasible && merit_history.size() > 8) {
         // Restoring an infeasible start that no longer makes progress (a wire pushed through the
         // wall cannot always be pulled back by penalties): give up rather than crawl.
         const double drop = merit_history[merit_history.size() - 9] - merit_history.back();
