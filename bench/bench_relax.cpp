@@ -19,6 +19,10 @@
 // 150 s): filter those out for a quick run.
 // Counters: E0 / E = energy before / after (N*mm), it = iterations, fact = factorisations,
 // viol_mm = largest approach past r, l_mm = segment length.
+// BM_WallQuery/<fixture>: one exact WallDistance::evaluate (value and gradient) at the points a
+// relaxation of the 500-segment wire visits (joints and midpoints, 0.3 mm jitter).
+// MeshWallDistance fills its candidate grid as it is queried: the first relaxation on a wall pays
+// for the cells it visits, later ones reuse them (google-benchmark repeats the same wall).
 
 #include <gwsim/relax/relax.h>
 #include <gwsim/selection/route.h>
