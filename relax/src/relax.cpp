@@ -173,6 +173,7 @@ struct WallState {
   std::vector<double> seg_s, seg_d;  // where (segment parameter) and what, when interior
   std::vector<Vec3> seg_g;           // gradient there
   // A second interior maximum (another crease under the same segment), when one comes near.
+  // Index x * n + a, x < kExtraCreases.
   std::vector<char> seg2_found;
   std::vector<double> seg2_s, seg2_d;
   std::vector<Vec3> seg2_g;
@@ -206,13 +207,15 @@ struct Peak {
   double s = 0.5, d = -std::numeric_limits<double>::infinity();
   Vec3 g = Vec3::Zero();
 };
+constexpr int kExtraCreases = 2;  // creases modelled under one segment besides its largest value
+using Peaks = std::array<Peak, 1 + kExtraCreases>;
 struct Sample {
   double s = 0, d = 0, m = 0;  // parameter, wall value, slope d/ds
   Vec3 g = Vec3::Zero();
 };
 
 int interior_max(const NearWall& wall, const Vec3& p0, const Vec3& p1, double d0, double d1, const Vec3& g0,
-                 const Vec3& g1, double near_level, std::array<Peak, 2>& peaks) {
+                 const Vec3& g1, double near_level, Peaks& peaks) {
   constexpr int K = 16;
   const Vec3 e = p1 - p0;
   auto at = [&](double s) {
@@ -233,7 +236,8 @@ int interior_max(const NearWall& wall, const Vec3& p0, const Vec3& p1, double d0
       if (x.d > best.d) best = {x.s, x.d, x.g};
     }
   }
-  Peak second;
+  std::array<Peak, 16> found{};
+  int n_found = 0;
   // Only where the values bend down (a concave parabola) or the slopes turn from rising to
   // falling somewhere among the ends and the middle can the interior beat the ends.
   const bool turns = (first.m > 0 && (mid.m < 0 || last.m < 0)) || (mid.m > 0 && last.m < 0);
@@ -280,23 +284,26 @@ int interior_max(const NearWall& wall, const Vec3& p0, const Vec3& p1, double d0
     std::sort(brackets.begin(), brackets.begin() + count,
               [](const Bracket& a, const Bracket& b) { return a.upper > b.upper || (a.upper == b.upper && a.k < b.k); });
     for (int i = 0; i < count; ++i) {
-      if (!(brackets[i].upper > std::max(second.d, near_level))) break;
-      const Peak found = refine(v[brackets[i].k], v[brackets[i].k + 1]);
-      if (found.d > best.d) {
-        if (std::abs(best.s - found.s) > 1.0 / K) second = best;
-        best = found;
-      } else if (std::abs(found.s - best.s) > 1.0 / K && found.d > second.d) {
-        second = found;
-      }
+      if (!(brackets[i].upper > near_level)) break;
+      const Peak p = refine(v[brackets[i].k], v[brackets[i].k + 1]);
+      if (p.d > best.d) best = p;
+      found[n_found++] = p;
     }
-    if (std::abs(second.s - best.s) <= 1.0 / K) second = Peak{};
   }
   const double ends = std::max(d0, d1);
   if (!(best.d > ends) || best.s <= 0.0 || best.s >= 1.0) return 0;
   peaks[0] = best;
-  if (!(second.d > ends && second.d > near_level) || second.s <= 0.0 || second.s >= 1.0) return 1;
-  peaks[1] = second;
-  return 2;
+  // Further distinct local maxima near the wall, highest first.
+  std::sort(found.begin(), found.begin() + n_found, [](const Peak& a, const Peak& b) { return a.d > b.d || (a.d == b.d && a.s < b.s); });
+  int out = 1;
+  for (int i = 0; i < n_found && out < 1 + kExtraCreases; ++i) {
+    const Peak& p = found[i];
+    if (!(p.d > ends && p.d > near_level) || p.s <= 0.0 || p.s >= 1.0) continue;
+    bool distinct = true;
+    for (int j = 0; j < out; ++j) distinct = distinct && std::abs(p.s - peaks[j].s) > 1.0 / K;
+    if (distinct) peaks[out++] = p;
+  }
+  return out;
 }
 
 void eval_walls(const Problem& pb, const NearWall& wall, const std::vector<Vec3>& P, WallState& ws,
@@ -309,11 +316,11 @@ void eval_walls(const Problem& pb, const NearWall& wall, const std::vector<Vec3>
   ws.seg_g.resize(n);
   ws.seg_interior.assign(n, 0);
   ws.seg_max.resize(n);
-  ws.seg2_found.assign(n, 0);
-  ws.seg2_s.assign(n, 0.5);
-  ws.seg2_d.resize(n);
-  ws.seg2_g.resize(n);
-  ws.s2_d.assign(n, -std::numeric_limits<double>::infinity());
+  ws.seg2_found.assign(kExtraCreases * n, 0);
+  ws.seg2_s.assign(kExtraCreases * n, 0.5);
+  ws.seg2_d.resize(kExtraCreases * n);
+  ws.seg2_g.resize(kExtraCreases * n);
+  ws.s2_d.assign(kExtraCreases * n, -std::numeric_limits<double>::infinity());
   const double near_level = -pb.r - 0.02 * pb.l;
   for (int a = 0; a <= n; ++a) ws.joint_d[a] = wall.evaluate(P[f + a], &ws.joint_g[a]);
   for (int a = 0; a < n; ++a) {
@@ -321,7 +328,7 @@ void eval_walls(const Problem& pb, const NearWall& wall, const std::vector<Vec3>
     const Vec3& p0 = P[f + a];
     const Vec3 e = P[f + a + 1] - p0;
     ws.seg_max[a] = std::max(d0, d1);
-    std::array<Peak, 2> peaks;
+    Peaks peaks;
     const int found = interior_max(wall, p0, P[f + a + 1], d0, d1, ws.joint_g[a], ws.joint_g[a + 1], near_level, peaks);
     if (found >= 1) {
       ws.seg_interior[a] = 1;
@@ -330,14 +337,15 @@ void eval_walls(const Problem& pb, const NearWall& wall, const std::vector<Vec3>
       ws.seg_g[a] = peaks[0].g;
       ws.seg_max[a] = std::max(ws.seg_max[a], ws.seg_d[a]);
     }
-    if (found == 2) {
-      ws.seg2_found[a] = 1;
-      ws.seg2_s[a] = peaks[1].s;
-      ws.seg2_d[a] = peaks[1].d;
-      ws.seg2_g[a] = peaks[1].g;
+    for (int x = 0; x + 1 < found; ++x) {
+      ws.seg2_found[x * n + a] = 1;
+      ws.seg2_s[x * n + a] = peaks[x + 1].s;
+      ws.seg2_d[x * n + a] = peaks[x + 1].d;
+      ws.seg2_g[x * n + a] = peaks[x + 1].g;
     }
-    if (frozen_s2 != nullptr && std::isfinite((*frozen_s2)[a]))
-      ws.s2_d[a] = wall.evaluate(p0 + (*frozen_s2)[a] * e, nullptr);
+    if (frozen_s2 != nullptr)
+      for (int x = 0; x < kExtraCreases; ++x)
+        if (std::isfinite((*frozen_s2)[x * n + a])) ws.s2_d[x * n + a] = wall.evaluate(p0 + (*frozen_s2)[x * n + a] * e, nullptr);
   }
 }
 
@@ -359,8 +367,8 @@ Vec3 chord(const Problem& pb, const std::vector<Vec3>& P, const Mat3& R, int i) 
 //   T: bend of joint i = j - 1  v = s_theta (|d_i|^2 - u_max)              (blocks a-2, a-1, a)
 // Each is either in barrier mode (strictly feasible, multiplier z) or, while a start outside the
 // lumen / past theta_max is being restored, in penalty mode.
-enum Kind { kW = 0, kS = 1, kS2 = 2, kT = 3, kKinds = 4 };
-bool is_segment_kind(int k) { return k == kS || k == kS2; }
+enum Kind { kW = 0, kS = 1, kS2 = 2, kS3 = 3, kT = 4, kKinds = 5 };  // kS2 + x: extra crease x
+bool is_segment_kind(int k) { return k == kS || k == kS2 || k == kS3; }
 constexpr int kBlock = 4;  // p_j (3) + multiplier of the length of segment j-1
 
 struct Con {
@@ -404,9 +412,9 @@ class Solver {
     nu_.assign(n, 0.0);
     rho_ = 1e6 * h_scale_;
     const double tol = o.wall_tolerance_mm;
-    nominal_[kW] = nominal_[kS] = nominal_[kS2] = 0.5 * tol;
+    nominal_[kW] = nominal_[kS] = nominal_[kS2] = nominal_[kS3] = 0.5 * tol;
     nominal_[kT] = 0.0;
-    tolerance_[kW] = tolerance_[kS] = tolerance_[kS2] = tol;
+    tolerance_[kW] = tolerance_[kS] = tolerance_[kS2] = tolerance_[kS3] = tol;
     const double u_tol = 2.0 - 2.0 * std::cos(std::min(pb.theta_max + o.angle_tolerance_rad, 3.0));
     tolerance_[kT] = pb.s_theta * (u_tol - pb.u_max);
   }
@@ -416,7 +424,7 @@ class Solver {
     ExactState es, es_t;
     WallState ws, ws_t;
     exact_energy(pb_, P, true, es);
-    frozen_s2_.assign(pb_.n, std::numeric_limits<double>::quiet_NaN());
+    frozen_s2_.assign(kExtraCreases * pb_.n, std::numeric_limits<double>::quiet_NaN());
     eval_walls(pb_, wall_, P, ws);
     init_bounds(P, es, ws);
     mu_ = 1e-4 * e_scale_;
@@ -431,7 +439,7 @@ class Solver {
     const std::vector<Vec3> start = P;
     start_feasible_ = all_ok();
     if (debug_ && !start_feasible_) {
-      double worst[kKinds] = {0, 0, 0, 0};
+      double worst[kKinds] = {};
       for (int k = 0; k < kKinds; ++k)
         for (int b = 0; b < pb_.n; ++b)
           if (cons_[k][b].penalty) worst[k] = std::max(worst[k], value(k, b, es, ws));
@@ -688,7 +696,8 @@ class Solver {
     switch (k) {
       case kW: return ws.joint_d[b + 1] + pb_.r;
       case kS: return ws.seg_max[b] + pb_.r;  // continuous as the interior maximum merges into an end
-      case kS2: return ws.s2_d[b] + pb_.r;    // at the modelled parameter (-inf when none)
+      case kS2:
+      case kS3: return ws.s2_d[(k - kS2) * pb_.n + b] + pb_.r;  // at the modelled parameter (-inf when none)
       default: {
         const int i = pb_.f + b;
         if (i < 1) return -std::numeric_limits<double>::infinity();
@@ -787,22 +796,23 @@ class Solver {
           if (!c.penalty && !was) c.z = mu_ / c.slack();
         }
       }
-      {
-        // A second crease under the segment, modelled at its parameter until the next iterate.
-        Con& c = cons_[kS2][b];
+      for (int x = 0; x < kExtraCreases; ++x) {
+        // Further creases under the segment, each modelled at its parameter until the next iterate.
+        const int q = x * n + b;
+        Con& c = cons_[kS2 + x][b];
         const bool was = c.present && !c.penalty;
-        c.present = ws.seg2_found[b] != 0;
+        c.present = ws.seg2_found[q] != 0;
         c.bound = seg_bound_[b];
         c.penalty = !seg_ok_[b];
-        frozen_s2_[b] = std::numeric_limits<double>::quiet_NaN();
-        ws.s2_d[b] = -std::numeric_limits<double>::infinity();
+        frozen_s2_[q] = std::numeric_limits<double>::quiet_NaN();
+        ws.s2_d[q] = -std::numeric_limits<double>::infinity();
         if (c.present) {
-          const double s = ws.seg2_s[b];
+          const double s = ws.seg2_s[q];
           c.s_param = s;
-          frozen_s2_[b] = s;
-          ws.s2_d[b] = ws.seg2_d[b];
-          c.v = ws.seg2_d[b] + pb_.r;
-          c.a = {Vec3::Zero(), b >= 1 ? Vec3((1 - s) * ws.seg2_g[b]) : Vec3::Zero(), s * ws.seg2_g[b]};
+          frozen_s2_[q] = s;
+          ws.s2_d[q] = ws.seg2_d[q];
+          c.v = ws.seg2_d[q] + pb_.r;
+          c.a = {Vec3::Zero(), b >= 1 ? Vec3((1 - s) * ws.seg2_g[q]) : Vec3::Zero(), s * ws.seg2_g[q]};
           if (!c.penalty && !was) c.z = mu_ / c.slack();
         }
       }
@@ -834,7 +844,7 @@ class Solver {
       Con& cw = cons_[kW][b];
       cw.has_hess = !cw.penalty && cw.z > z_min;
       if (cw.has_hess) cw.hess = psd(wall_.hessian(P[j]));
-      for (int k : {kS, kS2}) {
+      for (int k : {kS, kS2, kS3}) {
         Con& cs = cons_[k][b];
         cs.has_hess = cs.present && !cs.penalty && cs.z > z_min;
         if (cs.has_hess) cs.hess = psd(wall_.hessian((1 - cs.s_param) * P[j - 1] + cs.s_param * P[j]));

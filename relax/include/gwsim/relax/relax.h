@@ -32,8 +32,9 @@
 //      tangents, safeguarded by bisection, to 1e-7 mm). Its gradient is Danskin's: at a crease of
 //      the wall (polyline tubes and meshes are made of them) the two one-sided gradients combined
 //      so that the result is stationary along the segment.
-//   S2 the same at a second, distinct local maximum under the segment when one comes near the
-//      wall (two creases under one segment), held at its parameter until the next iterate
+//   S2, S3 the same at up to two further distinct local maxima under the segment that come near
+//      the wall (several creases under one segment), each held at its parameter until the next
+//      iterate (a crease left out of the model rises in the trials and cuts the steps)
 //   T  s_theta (|d_i|^2 - u_max) < 0, i = j - 1 (chord form of |theta_i - rest_i| <= theta_max)
 // with b_W = b_S = wall_tolerance_mm / 2. dist is WallDistance::evaluate_near_wall with a depth of
 // r + 2 l + 1 mm: exact near the wall, clamped deeper, where no constraint can come near its
