@@ -84,10 +84,18 @@ SurfaceDistance::Closest SurfaceDistance::closest(const Eigen::Vector3d& p_mm) c
 
 void SurfaceDistance::faces_within(const Eigen::Vector3d& centre_mm, double radius_mm, std::vector<int>& faces) const {
   faces.clear();
+  // The ball's bounding box gathers the candidates, the exact point-triangle distance decides
+  // (a Sphere_3 query would be the sphere's surface for the tree's boxes, missing the faces of
+  // nodes that lie wholly inside it).
   std::vector<TriTree::Primitive_id> hits;
-  impl_->tree.all_intersected_primitives(K::Sphere_3(to_cgal(centre_mm), radius_mm * radius_mm), std::back_inserter(hits));
-  faces.reserve(hits.size());
-  for (const auto& h : hits) faces.push_back(impl_->face_of[static_cast<std::size_t>(h - impl_->triangles.cbegin())]);
+  const CGAL::Bbox_3 box(centre_mm.x() - radius_mm, centre_mm.y() - radius_mm, centre_mm.z() - radius_mm,
+                         centre_mm.x() + radius_mm, centre_mm.y() + radius_mm, centre_mm.z() + radius_mm);
+  impl_->tree.all_intersected_primitives(box, std::back_inserter(hits));
+  const Point c = to_cgal(centre_mm);
+  const double r2 = radius_mm * radius_mm;
+  for (const auto& h : hits)
+    if (CGAL::squared_distance(c, *h) <= r2)
+      faces.push_back(impl_->face_of[static_cast<std::size_t>(h - impl_->triangles.cbegin())]);
   std::sort(faces.begin(), faces.end());
 }
 

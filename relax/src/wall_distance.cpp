@@ -175,6 +175,11 @@ struct MeshWallDistance::Impl {
   }
 
   void list_candidates(Cell& cell) const {
+    // Far from the wall the ball would hold hundreds of faces: the tree, without gathering them.
+    if (cell.centre_distance > 8 * h) {
+      cell.count = -2;
+      return;
+    }
     surface.faces_within(cell.centre, cell.centre_distance + 2 * half_diagonal + 1e-9 * (1 + cell.centre_distance),
                          scratch);
     if (scratch.empty() || static_cast<int>(scratch.size()) > kMaxCandidates) {

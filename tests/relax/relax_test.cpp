@@ -4,7 +4,10 @@
 #include <gwsim/navigation/wire.h>
 #include <gwsim/segmentation/phantom.h>
 
+#include <gwsim/geometry/queries.h>
+
 #include "relax_fixtures.h"
+#include "tube_mesh.h"
 
 #include <gtest/gtest.h>
 
@@ -223,6 +226,32 @@ TEST(Relax, CenterlineAndMeshWallDistancesAgreeWithTube) {
         EXPECT_NEAR(g.norm(), 1.0, 1e-9);
       }
     }
+}
+
+TEST(Relax, MeshWallDistanceGridAgreesWithTheTree) {
+  // The candidate-face grid must give the AABB tree's distance everywhere: near the wall, deep
+  // inside, outside, and near_wall's clamp only below -depth.
+  const auto tube = segmentation::paper_phantom();
+  const TriangleMesh mesh = test::sdf_tube_mesh(tube, 0.5);
+  const relax::MeshWallDistance wall(mesh);
+  const geometry::SurfaceDistance tree(mesh);
+  Vector3d lo, hi;
+  tube.bounds(lo, hi);
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  int inside = 0;
+  for (int i = 0; i < 6000; ++i) {
+    const Vector3d p = lo + Vector3d(u(rng), u(rng), u(rng)).cwiseProduct(hi - lo);
+    Vector3d g;
+    const double d = wall.evaluate(p, &g);
+    ASSERT_NEAR(std::abs(d), tree.distance_mm(p), 1e-9) << p.transpose();
+    inside += d < 0 ? 1 : 0;
+    // The sign agrees with the analytic tube wherever the point is clearly off the faceted wall.
+    if (std::abs(tube.signed_distance(p)) > 0.2) EXPECT_EQ(d < 0, tube.signed_distance(p) < 0) << p.transpose();
+    const double near = wall.evaluate_near_wall(p, nullptr, 1.0);
+    EXPECT_EQ(near, std::max(d, -1.0)) << p.transpose();
+  }
+  EXPECT_GT(inside, 100);
 }
 
 TEST(Relax, CenterlineWallDistanceIsTheTubeUnionAcrossAFork) {
