@@ -139,8 +139,9 @@ struct MeshWallDistance::Impl {
     }
     if (volume6 < 0)
       for (auto& n : face_normals) n = -n;
-    // Cells of half the mean edge: a cell near the wall then lists about a dozen faces.
-    h = std::clamp(0.5 * edge_sum / (3.0 * static_cast<double>(mesh.faces.size())), 0.05, 5.0);
+    // Cells of the mean edge: near the wall a cell then lists a few dozen faces (smaller cells
+    // list fewer but cost more to fill than they save on the generated phantom).
+    h = std::clamp(1.0 * edge_sum / (3.0 * static_cast<double>(mesh.faces.size())), 0.05, 5.0);
     inv_h = 1.0 / h;
     half_diagonal = 0.5 * std::sqrt(3.0) * h;
   }

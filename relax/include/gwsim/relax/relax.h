@@ -159,7 +159,7 @@ enum class MeshSign {
 
 /// Signed distance to a triangle surface (closest point). Queries go through a grid of cells,
 /// filled as they are first visited, that lists for each cell the faces one of which is nearest
-/// to any point in it (half the mean edge wide; near the wall a dozen faces); cells deep inside a
+/// to any point in it (the mean edge wide; near the wall a few dozen faces); cells deep inside a
 /// wide lumen, whose lists would be long, use geometry::SurfaceDistance's AABB tree. Exact either
 /// way, and the answer does not depend on earlier queries. Not thread-safe (the grid fills as it
 /// is queried): one object per thread.
