@@ -186,14 +186,7 @@ ordered_json demo_insertions(const segmentation::Phantom& phantom, const Pipelin
     const std::string name = analytic_name(branch);
     NavigateRun run;
     run.entry = entry_at_end(centerline, entry_node);
-    run.wire.segment_length_mm = 1.5;
-    run.wire.radius_mm = 0.4;
-    run.wire.theta_max_rad = 25.0 * std::numbers::pi / 180.0;
-    run.wire.segment_count = 100;
-    // An angled tip, as sold for selective catheterisation: 45 degrees over the last 3 joints.
-    run.wire.tip.shape = navigation::TipShape::Angled;
-    run.wire.tip.angle_rad = 45.0 * std::numbers::pi / 180.0;
-    run.wire.tip.segments = 3;
+    run.wire = demo_wire();
     // Push to the bifurcation, twist the tip toward the branch, push on to about 4 mm short of
     // the target end. The twist comes from the wire as it lies at the fork (twist_toward: the
     // tip's frame is carried along the bent wire); when that does not reach the target, nearby

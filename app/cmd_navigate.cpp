@@ -51,6 +51,18 @@ Centerline wire_polyline(const navigation::Guidewire& wire, geometry::Frame) {
 
 }  // namespace
 
+navigation::WireProperties demo_wire() {
+  navigation::WireProperties wire;
+  wire.segment_length_mm = 1.5;
+  wire.radius_mm = 0.4;
+  wire.theta_max_rad = 25.0 * std::numbers::pi / 180.0;
+  wire.segment_count = 100;
+  wire.tip.shape = navigation::TipShape::Angled;
+  wire.tip.angle_rad = 45.0 * std::numbers::pi / 180.0;
+  wire.tip.segments = 3;
+  return wire;
+}
+
 NavigateOutcome run_navigation(const VesselCase& vessel, const NavigateRun& run, StagedOutput& out,
                                Progress& progress) {
   using Clock = std::chrono::steady_clock;

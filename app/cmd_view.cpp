@@ -1,6 +1,7 @@
 // `gwsim view`: the interactive simulator window (gwsim::viewer) on a case or the generated phantom.
 
 #include "commands.h"
+#include "navigate_run.h"
 #include "vessel_case.h"
 
 #include <gwsim/core/error.h>
@@ -96,14 +97,7 @@ void add_view_command(CLI::App& app, CommandSlot& slot) {
       if (!cli->wire_file.empty()) {
         setup.wire = navigation::read_wire_properties(cli->wire_file);
       } else {
-        // The demo's wire: 100 segments of 1.5 mm, 0.4 mm radius, an angled tip (45 deg over 3 joints).
-        setup.wire.segment_length_mm = 1.5;
-        setup.wire.radius_mm = 0.4;
-        setup.wire.theta_max_rad = 25.0 * std::numbers::pi / 180.0;
-        setup.wire.segment_count = 100;
-        setup.wire.tip.shape = navigation::TipShape::Angled;
-        setup.wire.tip.angle_rad = 45.0 * std::numbers::pi / 180.0;
-        setup.wire.tip.segments = 3;
+        setup.wire = demo_wire();
       }
       if (cli->segment_length_mm > 0) setup.wire.segment_length_mm = cli->segment_length_mm;
       if (cli->radius_mm > 0) setup.wire.radius_mm = cli->radius_mm;

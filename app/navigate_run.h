@@ -43,6 +43,11 @@ struct NavigateOutcome {
   nlohmann::ordered_json summary;
 };
 
+/// The demo's wire, also `gwsim view`'s default: 100 segments of 1.5 mm, radius 0.4 mm,
+/// theta_max 25 deg, an angled tip (45 deg over the last 3 joints, as sold for selective
+/// catheterisation).
+navigation::WireProperties demo_wire();
+
 /// Runs the insertion and writes steps.csv, joints.csv, steps.json, wire.vtp, wire.json,
 /// render.png and summary.json into `out`.
 NavigateOutcome run_navigation(const VesselCase& vessel, const NavigateRun& run, StagedOutput& out,
