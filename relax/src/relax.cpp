@@ -172,13 +172,13 @@ struct WallState {
   std::vector<char> seg_interior;  // that largest value lies strictly inside the segment
   std::vector<double> seg_s, seg_d;  // where (segment parameter) and what, when interior
   std::vector<Vec3> seg_g;           // gradient there
-  // A second interior maximum (another crease under the same segment), when one comes near.
+  // Further interior maxima (other creases under the same segment) that come near the wall.
   // Index x * n + a, x < kExtraCreases.
   std::vector<char> seg2_found;
   std::vector<double> seg2_s, seg2_d;
   std::vector<Vec3> seg2_g;
-  // The wall value at the parameter of the second maximum the barrier models (`frozen_s2`
-  // given to eval_walls; -inf where none): that constraint is a fixed point of the segment
+  // The wall values at the parameters of the further maxima the barrier models (`frozen_s2`
+  // given to eval_walls; -inf where none): each such constraint is a fixed point of the segment
   // between two models, so its value stays continuous along a line search.
   std::vector<double> s2_d;
 };
@@ -195,12 +195,13 @@ struct NearWall {
 
 // Largest wall values along p0-p1 strictly inside the segment: the parabola through s = 0, 1/2, 1
 // and its vertex; a segment whose estimate comes within `near_level` of the wall (wall value above
-// it) is sampled at 16 intervals (values and slopes) and its two best local maxima refined, as
-// the parabola misses creases of the wall (a tube around a polyline has one at every node on the
-// inner side of a bend, a mesh at every edge) and bumps shorter than the segment; only a segment
-// whose parabola is concave is searched so. Returns how many interior maxima above the ends it
-// found (0, 1 or 2): peaks[0] the largest, peaks[1] a second, distinct local maximum above
-// `near_level` (two creases under one segment: both can reach the wall). Each peak carries the
+// it) is sampled at 16 intervals (values and slopes) and every rise-to-fall between samples that
+// can matter refined, as the parabola misses creases of the wall (a tube around a polyline has one
+// at every node on the inner side of a bend, a mesh at every edge) and bumps shorter than the
+// segment; only a segment whose parabola is concave, or whose slopes turn, is searched so.
+// Returns how many interior maxima above the ends it found (0 .. 1 + kExtraCreases): peaks[0]
+// the largest, then further distinct local maxima above `near_level`, highest first (several
+// creases under one segment can all reach the wall). Each peak carries the
 // gradient of the maximum (Danskin): at a crease the one-sided gradients differ, and that of the
 // maximum is their combination that is stationary along the segment.
 struct Peak {
@@ -236,7 +237,7 @@ int interior_max(const NearWall& wall, const Vec3& p0, const Vec3& p1, double d0
       if (x.d > best.d) best = {x.s, x.d, x.g};
     }
   }
-  std::array<Peak, 16> found{};
+  std::array<Peak, K> found{};  // at most one per bracket
   int n_found = 0;
   // Only where the values bend down (a concave parabola) or the slopes turn from rising to
   // falling somewhere among the ends and the middle can the interior beat the ends.
@@ -1229,7 +1230,7 @@ class Solver {
   std::array<std::vector<Con>, kKinds> cons_;
   std::array<double, kKinds> nominal_{}, tolerance_{};
   std::vector<double> seg_bound_;
-  std::vector<double> frozen_s2_;  // parameter of the modelled second maximum per segment (NaN: none)
+  std::vector<double> frozen_s2_;  // parameters of the modelled further maxima, x * n + segment (NaN: none)
   std::vector<char> seg_ok_;
   std::vector<double> nu_;
   std::vector<Vec3> step_, grad_;

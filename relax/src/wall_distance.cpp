@@ -319,12 +319,12 @@ struct CenterlineWallDistance::Impl {
     if (!grid_ok) return;
     std::sort(entries.begin(), entries.end());
     cell_segments.reserve(entries.size());
+    cell_r_max.assign(entries.size(), 0.0);
     for (std::size_t k = 0; k < entries.size();) {
       std::size_t m = k;
       while (m < entries.size() && entries[m].first == entries[k].first) cell_segments.push_back(entries[m++].second);
       double r = 0;
       for (std::size_t q = k; q < m; ++q) r = std::max(r, segments[entries[q].second].r_max);
-      cell_r_max.resize(entries.size(), 0.0);
       cell_r_max[k] = r;
       cells.emplace(entries[k].first, std::make_pair(static_cast<int>(k), static_cast<int>(m)));
       k = m;
