@@ -186,10 +186,25 @@ struct WallState {
 // The wall as the solver sees it: exact within `depth` of the wall, max(distance, -depth) deeper
 // (WallDistance::evaluate_near_wall). Every constraint lives near the wall, and far from it a
 // mesh distance costs a walk over the many faces at about the same distance.
+// Queries near segment a of the free chain go through that segment's neighbourhood (when the
+// solver keeps them), re-centred on the segment's midpoint whenever it no longer covers both ends:
+// the same answers, from a few candidates instead of the global search.
 struct NearWall {
   const WallDistance& wall;
   double depth_mm;
+  std::vector<WallNeighbourhood>* hoods = nullptr;  // one per free segment; null: global queries
+  double hood_radius_mm = 0;
   double evaluate(const Vec3& p, Vec3* gradient) const { return wall.evaluate_near_wall(p, gradient, depth_mm); }
+  double evaluate(const Vec3& p, Vec3* gradient, int segment) const {
+    if (hoods == nullptr || segment < 0) return evaluate(p, gradient);
+    return wall.evaluate_near_wall_in((*hoods)[segment], p, gradient, depth_mm);
+  }
+  void prepare(int segment, const Vec3& p0, const Vec3& p1) const {
+    if (hoods == nullptr) return;
+    WallNeighbourhood& h = (*hoods)[segment];
+    if (h.radius_mm == hood_radius_mm && h.covers(p0) && h.covers(p1)) return;
+    wall.gather(0.5 * (p0 + p1), hood_radius_mm, h);
+  }
   Mat3 hessian(const Vec3& p) const { return wall.hessian(p); }
 };
 
@@ -215,14 +230,14 @@ struct Sample {
   Vec3 g = Vec3::Zero();
 };
 
-int interior_max(const NearWall& wall, const Vec3& p0, const Vec3& p1, double d0, double d1, const Vec3& g0,
-                 const Vec3& g1, double near_level, Peaks& peaks) {
+int interior_max(const NearWall& wall, int segment, const Vec3& p0, const Vec3& p1, double d0, double d1,
+                 const Vec3& g0, const Vec3& g1, double near_level, Peaks& peaks) {
   constexpr int K = 16;
   const Vec3 e = p1 - p0;
   auto at = [&](double s) {
     Sample x;
     x.s = s;
-    x.d = wall.evaluate(p0 + s * e, &x.g);
+    x.d = wall.evaluate(p0 + s * e, &x.g, segment);
     x.m = x.g.dot(e);
     return x;
   };
@@ -323,14 +338,15 @@ void eval_walls(const Problem& pb, const NearWall& wall, const std::vector<Vec3>
   ws.seg2_g.resize(kExtraCreases * n);
   ws.s2_d.assign(kExtraCreases * n, -std::numeric_limits<double>::infinity());
   const double near_level = -pb.r - 0.02 * pb.l;
-  for (int a = 0; a <= n; ++a) ws.joint_d[a] = wall.evaluate(P[f + a], &ws.joint_g[a]);
+  for (int a = 0; a < n; ++a) wall.prepare(a, P[f + a], P[f + a + 1]);
+  for (int a = 0; a <= n; ++a) ws.joint_d[a] = wall.evaluate(P[f + a], &ws.joint_g[a], std::min(a, n - 1));
   for (int a = 0; a < n; ++a) {
     const double d0 = ws.joint_d[a], d1 = ws.joint_d[a + 1];
     const Vec3& p0 = P[f + a];
     const Vec3 e = P[f + a + 1] - p0;
     ws.seg_max[a] = std::max(d0, d1);
     Peaks peaks;
-    const int found = interior_max(wall, p0, P[f + a + 1], d0, d1, ws.joint_g[a], ws.joint_g[a + 1], near_level, peaks);
+    const int found = interior_max(wall, a, p0, P[f + a + 1], d0, d1, ws.joint_g[a], ws.joint_g[a + 1], near_level, peaks);
     if (found >= 1) {
       ws.seg_interior[a] = 1;
       ws.seg_s[a] = peaks[0].s;
@@ -346,7 +362,7 @@ void eval_walls(const Problem& pb, const NearWall& wall, const std::vector<Vec3>
     }
     if (frozen_s2 != nullptr)
       for (int x = 0; x < kExtraCreases; ++x)
-        if (std::isfinite((*frozen_s2)[x * n + a])) ws.s2_d[x * n + a] = wall.evaluate(p0 + (*frozen_s2)[x * n + a] * e, nullptr);
+        if (std::isfinite((*frozen_s2)[x * n + a])) ws.s2_d[x * n + a] = wall.evaluate(p0 + (*frozen_s2)[x * n + a] * e, nullptr, a);
   }
 }
 
@@ -385,11 +401,19 @@ struct Con {
   double slack() const { return bound - v; }
 };
 
+// A segment's neighbourhood: half the segment around its midpoint, and as much again for the
+// moves of the next iterations (larger ones list more candidates, smaller ones are re-gathered
+// more often; 0.75 to 1.5 measured the same on the bench).
+constexpr double kHoodRadius = 1.0;  // segment lengths
+
 class Solver {
  public:
   Solver(const Problem& pb, const NearWall& wall, const RelaxOptions& o, int max_iter, double step_tol)
       : pb_(pb), wall_(wall), o_(o), max_iter_(max_iter), step_tol_(step_tol), energy_tol_(o.energy_tolerance) {
     const int n = pb.n;
+    hoods_.assign(n, WallNeighbourhood{});
+    wall_.hoods = &hoods_;
+    wall_.hood_radius_mm = kHoodRadius * pb.l;
     size_ = kBlock * n;
     std::vector<std::pair<int, int>> e;
     for (int b = 0; b < n; ++b) {
@@ -1078,8 +1102,8 @@ class Solver {
               if (w < w_min) continue;
               const int j = f + 1 + b;
               double v;
-              if (k == kW) v = wall_.evaluate(Q[j], nullptr) + pb_.r;
-              else if (is_segment_kind(k)) v = wall_.evaluate((1 - c.s_param) * Q[j - 1] + c.s_param * Q[j], nullptr) + pb_.r;
+              if (k == kW) v = wall_.evaluate(Q[j], nullptr, b) + pb_.r;
+              else if (is_segment_kind(k)) v = wall_.evaluate((1 - c.s_param) * Q[j - 1] + c.s_param * Q[j], nullptr, b) + pb_.r;
               else v = pb_.s_theta * (chord(pb_, Q, rot_T_[b], j - 1).squaredNorm() - pb_.u_max);
               const double delta = v - (c.v + alpha * lin_change(c, b));  // the linear model's miss
               if (delta == 0) continue;
@@ -1198,7 +1222,7 @@ class Solver {
       const double target = c.bound - std::max(s - alpha * lin_change(c, b), (1 - ftb_) * s);
       for (int it = 0; it < 4; ++it) {
         Vec3 g;
-        const double v = wall_.evaluate(out[j], &g) + pb_.r;
+        const double v = wall_.evaluate(out[j], &g, b) + pb_.r;
         if (!(v > target)) break;
         const Vec3 gt = g - g.dot(u) * u;  // along the sphere of radius l around the predecessor
         const double g2 = gt.squaredNorm();
@@ -1221,6 +1245,7 @@ class Solver {
 
   const Problem& pb_;
   NearWall wall_;
+  std::vector<WallNeighbourhood> hoods_;  // per free segment, for wall_
   const RelaxOptions& o_;
   int max_iter_;
   double step_tol_;

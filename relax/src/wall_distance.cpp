@@ -41,6 +41,18 @@ double WallDistance::evaluate_near_wall(const Eigen::Vector3d& p, Eigen::Vector3
   return d;
 }
 
+void WallDistance::gather(const Eigen::Vector3d& centre_mm, double /*radius_mm*/, WallNeighbourhood& hood) const {
+  hood.centre_mm = centre_mm;
+  hood.radius_mm = -1;
+  hood.items.clear();
+  hood.keys_mm.clear();
+}
+
+double WallDistance::evaluate_near_wall_in(const WallNeighbourhood& /*hood*/, const Eigen::Vector3d& p,
+                                           Eigen::Vector3d* gradient, double depth_mm) const {
+  return evaluate_near_wall(p, gradient, depth_mm);
+}
+
 CallableWallDistance CallableWallDistance::from_value(Value value, double gradient_step_mm) {
   if (!value) throw InvalidInputError("wall distance", "empty callable");
   if (!(std::isfinite(gradient_step_mm) && gradient_step_mm > 0))
@@ -266,7 +278,10 @@ struct CenterlineWallDistance::Impl {
     Eigen::Vector3d a, e;  // start, end - start
     double inv_len2 = 0;   // 1 / |e|^2 (0 for a degenerate segment)
     double r0 = 0, r1 = 0, r_max = 0;
+    double lipschitz = 1;  // of the capsule value: 1 + the radius slope
+    std::array<int, 6> cells{0, 0, 0, -1, -1, -1};  // grid index box of the segment (lo x y z, hi x y z)
   };
+  double lipschitz_max = 1;
   std::vector<Segment> segments;
   double h = 1, inv_h = 1, r_max = 0;
   Eigen::Vector3d origin{0, 0, 0};
@@ -298,12 +313,14 @@ struct CenterlineWallDistance::Impl {
         g.r0 = n0.radius_mm;
         g.r1 = n1.radius_mm;
         g.r_max = std::max(g.r0, g.r1);
+        g.lipschitz = 1 + std::abs(g.r1 - g.r0) * std::sqrt(g.inv_len2);
+        lipschitz_max = std::max(lipschitz_max, g.lipschitz);
         segments.push_back(g);
       }
     // Bounds of the grid index (21 bits per axis); beyond them every segment is scanned.
     std::vector<std::pair<std::uint64_t, int>> entries;
     for (int i = 0; i < static_cast<int>(segments.size()); ++i) {
-      const Segment& g = segments[i];
+      Segment& g = segments[i];
       const Eigen::Vector3d p0 = g.a.cwiseMin(g.a + g.e), p1 = g.a.cwiseMax(g.a + g.e);
       const long x0 = cell(p0.x(), 0), x1 = cell(p1.x(), 0), y0 = cell(p0.y(), 1), y1 = cell(p1.y(), 1);
       const long z0 = cell(p0.z(), 2), z1 = cell(p1.z(), 2);
@@ -312,6 +329,8 @@ struct CenterlineWallDistance::Impl {
         grid_ok = false;
         break;
       }
+      g.cells = {static_cast<int>(x0), static_cast<int>(y0), static_cast<int>(z0),
+                 static_cast<int>(x1), static_cast<int>(y1), static_cast<int>(z1)};
       for (long x = x0; x <= x1; ++x)
         for (long y = y0; y <= y1; ++y)
           for (long z = z0; z <= z1; ++z) entries.emplace_back(key(x, y, z), i);
@@ -374,12 +393,14 @@ struct CenterlineWallDistance::Impl {
     int segment = -1;
     double t = 0;
     // Segment i's value at p, kept when lower (ties: the lower index, so the scan order does not
-    // matter). The square root is skipped when even the segment's largest radius cannot win.
+    // matter). The square root is skipped when even the segment's largest radius cannot win;
+    // with a margin, so that a tie is never skipped by rounding (that would make the answer
+    // depend on the order of the scan).
     void consider(const Segment& g, int i, const Eigen::Vector3d& p) {
       const double t_i = std::clamp((p - g.a).dot(g.e) * g.inv_len2, 0.0, 1.0);
       const double d2 = (p - g.a - t_i * g.e).squaredNorm();
       const double bound = value + g.r_max;
-      if (bound < 0 || (std::isfinite(bound) && d2 > bound * bound)) return;
+      if (bound < 0 || (std::isfinite(bound) && d2 > bound * bound * (1 + 1e-12) + 1e-300)) return;
       const double f = std::sqrt(d2) - (g.r0 + t_i * (g.r1 - g.r0));
       if (f < value || (f == value && i < segment)) value = f, segment = i, t = t_i;
     }
@@ -398,7 +419,65 @@ struct CenterlineWallDistance::Impl {
     }
   }
 
-  void nearest(const Eigen::Vector3d& p, Near& out) const {
+  void nearest(const Eigen::Vector3d& p, Near& out) const { finish(p, nearest_segment(p), out); }
+
+  static double value_of(const Near& n, Eigen::Vector3d* gradient) {
+    // The radius term: the interpolated radius varies with the nearest axis point's parameter
+    // (a tapering segment); without it the gradient is wrong along a stenosis.
+    if (gradient)
+      *gradient = (n.dist > 1e-12 ? Eigen::Vector3d(n.diff / n.dist) : Eigen::Vector3d::Zero()) - n.radius_gradient;
+    return n.value;
+  }
+
+  // Calls visit(i, value of segment i at p) for every segment whose value at p can be <= `bound`
+  // (at least those; each once). A segment is visited in the grid cell of its axis point nearest
+  // p only, and a cell is skipped when its distance from p less its widest radius exceeds `bound`.
+  template <class Visit>
+  void segments_below(const Eigen::Vector3d& p, double bound, Visit&& visit) const {
+    const long cx = cell(p.x(), 0), cy = cell(p.y(), 1), cz = cell(p.z(), 2);
+    const double reach = std::max(bound + r_max, 0.0);
+    const long k = static_cast<long>(std::ceil(reach * inv_h));
+    const bool use_grid = grid_ok && k < 64 && (2 * k + 1) * (2 * k + 1) * (2 * k + 1) < static_cast<long>(segments.size()) &&
+                          cx - k >= 0 && cy - k >= 0 && cz - k >= 0 && cx + k < (1L << 20) && cy + k < (1L << 20) &&
+                          cz + k < (1L << 20);
+    if (!use_grid) {
+      for (int i = 0; i < static_cast<int>(segments.size()); ++i) visit(i, capsule_value(segments[i], p));
+      return;
+    }
+    const Eigen::Vector3d local = (p - origin) * inv_h;
+    auto gap = [](long index, double u) { return std::max({0.0, index - u, u - (index + 1)}); };
+    for (long x = cx - k; x <= cx + k; ++x) {
+      const double gx = gap(x, local.x()) * h;
+      for (long y = cy - k; y <= cy + k; ++y) {
+        const double gy = gap(y, local.y()) * h;
+        for (long z = cz - k; z <= cz + k; ++z) {
+          const auto range = cell_range(x, y, z);
+          if (range.first == range.second) continue;
+          const double gz = gap(z, local.z()) * h;
+          if (std::sqrt(gx * gx + gy * gy + gz * gz) - cell_r_max[range.first] > bound) continue;
+          for (int q = range.first; q < range.second; ++q) {
+            const int i = cell_segments[q];
+            const Segment& g = segments[i];
+            const double t = std::clamp((p - g.a).dot(g.e) * g.inv_len2, 0.0, 1.0);
+            const Eigen::Vector3d near = g.a + t * g.e;
+            // The owning cell, clamped to the segment's own box against rounding.
+            if (std::clamp(cell(near.x(), 0), long{g.cells[0]}, long{g.cells[3]}) != x ||
+                std::clamp(cell(near.y(), 1), long{g.cells[1]}, long{g.cells[4]}) != y ||
+                std::clamp(cell(near.z(), 2), long{g.cells[2]}, long{g.cells[5]}) != z)
+              continue;
+            visit(i, (p - near).norm() - (g.r0 + t * (g.r1 - g.r0)));
+          }
+        }
+      }
+    }
+  }
+
+  double capsule_value(const Segment& g, const Eigen::Vector3d& p) const {
+    const double t = std::clamp((p - g.a).dot(g.e) * g.inv_len2, 0.0, 1.0);
+    return (p - g.a - t * g.e).norm() - (g.r0 + t * (g.r1 - g.r0));
+  }
+
+  Best nearest_segment(const Eigen::Vector3d& p) const {
     Best best;
     if (grid_ok) {
       const long cx = cell(p.x(), 0), cy = cell(p.y(), 1), cz = cell(p.z(), 2);
@@ -422,17 +501,16 @@ struct CenterlineWallDistance::Impl {
               scan(cx + dx, cy + dy, cz + dz, std::sqrt(gx * gx + gy * gy + gz * gz) * h);
             }
         // Segments outside the 27 cells are farther than h: their values exceed h - r_max.
-        if (best.segment >= 0 && best.value <= h - r_max) {
-          finish(p, best, out);
-          return;
-        }
+        if (best.segment >= 0 && best.value <= h - r_max) return best;
       }
     }
     best = Best{};
     for (int i = 0; i < static_cast<int>(segments.size()); ++i) best.consider(segments[i], i, p);
-    finish(p, best, out);
+    return best;
   }
 };
+
+
 
 CenterlineWallDistance::CenterlineWallDistance(const Centerline& centerline) {
   if (centerline.branches.empty()) throw InvalidInputError("centerline", "has no branches");
@@ -448,11 +526,49 @@ CenterlineWallDistance& CenterlineWallDistance::operator=(CenterlineWallDistance
 double CenterlineWallDistance::evaluate(const Eigen::Vector3d& p, Eigen::Vector3d* gradient) const {
   Impl::Near n;
   impl_->nearest(p, n);
-  // The radius term: the interpolated radius varies with the nearest axis point's parameter
-  // (a tapering segment); without it the gradient is wrong along a stenosis.
-  if (gradient)
-    *gradient = (n.dist > 1e-12 ? Eigen::Vector3d(n.diff / n.dist) : Eigen::Vector3d::Zero()) - n.radius_gradient;
-  return n.value;
+  return Impl::value_of(n, gradient);
+}
+
+// Segment s can be nearest at a point p of the ball only if f_s(p) <= f_b(p) for the segment b
+// nearest the centre c; f_s(p) >= f_s(c) - L_s radius and f_b(p) <= f_b(c) + L_b radius, so every
+// segment with f_s(c) - L_s radius > f_b(c) + L_b radius loses everywhere in the ball.
+void CenterlineWallDistance::gather(const Eigen::Vector3d& c, double radius_mm, WallNeighbourhood& hood) const {
+  const Impl& m = *impl_;
+  const Impl::Best best = m.nearest_segment(c);
+  const double limit =
+      best.value + m.segments[best.segment].lipschitz * radius_mm + 1e-9 * (1 + std::abs(best.value) + radius_mm);
+  // Included segments have f_s(c) <= limit + L_s radius.
+  std::vector<std::pair<double, int>> kept;
+  m.segments_below(c, limit + m.lipschitz_max * radius_mm, [&](int i, double f) {
+    if (f - m.segments[i].lipschitz * radius_mm <= limit) kept.emplace_back(f, i);
+  });
+  hood.centre_mm = c;
+  hood.radius_mm = radius_mm;
+  hood.items.clear();
+  hood.keys_mm.clear();
+  // By value at the centre: a query at distance t from it can stop at the first segment whose
+  // value there, less L_max t, exceeds the best found.
+  std::sort(kept.begin(), kept.end());
+  for (const auto& [f, i] : kept) hood.items.push_back(i), hood.keys_mm.push_back(f);
+}
+
+double CenterlineWallDistance::evaluate_near_wall_in(const WallNeighbourhood& hood, const Eigen::Vector3d& p,
+                                                     Eigen::Vector3d* gradient, double depth_mm) const {
+  if (!hood.covers(p)) return evaluate_near_wall(p, gradient, depth_mm);
+  Impl::Best best;
+  const double reach = impl_->lipschitz_max * (p - hood.centre_mm).norm() * (1 + 1e-9) + 1e-9;
+  for (std::size_t k = 0; k < hood.items.size(); ++k) {
+    if (hood.keys_mm[k] - reach > best.value) break;
+    best.consider(impl_->segments[hood.items[k]], hood.items[k], p);
+  }
+  Impl::Near n;
+  impl_->finish(p, best, n);
+  const double d = Impl::value_of(n, gradient);
+  if (d < -depth_mm) {
+    if (gradient) gradient->setZero();
+    return -depth_mm;
+  }
+  return d;
 }
 
 Eigen::Matrix3d CenterlineWallDistance::hessian(const Eigen::Vector3d& p) const {

@@ -273,6 +273,55 @@ TEST(Relax, CenterlineWallDistanceIsTheTubeUnionAcrossAFork) {
   }
 }
 
+TEST(Relax, CenterlineNeighbourhoodAnswersAsTheWholeTube) {
+  // Queries through a neighbourhood must give the global search's value and gradient bit for
+  // bit anywhere in its ball (a fork, a taper, balls of several sizes, near and far from the
+  // wall), and the global answer outside it; a WallDistance without its own keeps none.
+  segmentation::TubeBranch taper;
+  for (int i = 0; i <= 30; ++i) {
+    taper.axis_mm.push_back(Vector3d(0.2 * std::sin(0.3 * i), 0, i));
+    taper.radius_mm.push_back(3.0 - 0.05 * i);
+  }
+  const std::vector<segmentation::TubeModel> tubes{segmentation::y_bifurcation(40, 30, 0.6, 4.0, 1.5),
+                                                   segmentation::paper_phantom(), segmentation::TubeModel{{taper}}};
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  int covered = 0, candidates = 0, hoods = 0;
+  for (const auto& tube : tubes) {
+    const relax::CenterlineWallDistance wall(tube.centerline());
+    Vector3d lo, hi;
+    tube.bounds(lo, hi);
+    relax::WallNeighbourhood hood;
+    for (int c = 0; c < 300; ++c) {
+      const Vector3d centre = lo + Vector3d(u(rng), u(rng), u(rng)).cwiseProduct(hi - lo);
+      const double radius = 0.05 + 3.0 * u(rng);
+      wall.gather(centre, radius, hood);
+      ASSERT_FALSE(hood.items.empty());
+      candidates += static_cast<int>(hood.items.size());
+      ++hoods;
+      for (int q = 0; q < 40; ++q) {
+        const Vector3d dir = Vector3d(u(rng) - 0.5, u(rng) - 0.5, u(rng) - 0.5).normalized();
+        const Vector3d p = centre + 1.2 * radius * std::cbrt(u(rng)) * dir;  // some outside the ball
+        covered += hood.covers(p) ? 1 : 0;
+        Vector3d g_hood, g_all;
+        const double depth = q % 2 == 0 ? 1e9 : 1.0;
+        const double d_hood = wall.evaluate_near_wall_in(hood, p, &g_hood, depth);
+        const double d_all = wall.evaluate_near_wall(p, &g_all, depth);
+        ASSERT_EQ(d_hood, d_all) << p.transpose() << " in ball " << centre.transpose() << " r " << radius;
+        ASSERT_EQ(g_hood, g_all) << p.transpose();
+      }
+    }
+  }
+  EXPECT_GT(covered, 20000);
+  // Candidates are few (the point of a neighbourhood), not the whole tube.
+  EXPECT_LT(candidates / hoods, 60);
+  const auto plain = relax::CallableWallDistance::from_value([](const Vector3d& p) { return p.norm() - 3; });
+  relax::WallNeighbourhood none;
+  plain.gather(Vector3d::Zero(), 1.0, none);
+  EXPECT_FALSE(none.covers(Vector3d::Zero()));
+  EXPECT_EQ(plain.evaluate_near_wall_in(none, Vector3d(1, 0, 0), nullptr, 5.0), -2.0);
+}
+
 TEST(Relax, CenterlineWallDistanceGradientFollowsATaper) {
   // A straight tube whose radius shrinks from 3 to 1.5 mm over 30 mm (a stenosis-like taper): the
   // gradient must be that of the value, radius slope included (central differences).

@@ -107,8 +107,22 @@
 #include <functional>
 #include <memory>
 #include <string>
+#include <vector>
 
 namespace gwsim::relax {
+
+/// What a WallDistance needs to answer queries inside one ball (centre, radius) without its
+/// global search: filled by WallDistance::gather, opaque to callers. A relaxation keeps one per
+/// segment of the wire, as its queries stay near the wire from one iteration to the next.
+struct WallNeighbourhood {
+  Eigen::Vector3d centre_mm{0, 0, 0};
+  double radius_mm = -1;   ///< < 0: empty, covers nothing
+  std::vector<int> items;       ///< the implementation's candidates (segments of a centerline tube)
+  std::vector<double> keys_mm;  ///< and what it keeps with them (their values at the centre)
+  bool covers(const Eigen::Vector3d& p_mm) const {
+    return radius_mm >= 0 && (p_mm - centre_mm).squaredNorm() <= radius_mm * radius_mm;
+  }
+};
 
 /// Signed distance to the vessel wall: negative inside the lumen, positive outside (mm).
 /// Implementations must be deterministic; evaluate() is called from one thread.
@@ -124,6 +138,13 @@ class WallDistance {
   /// Default: evaluate() and clamp; implementations for which deep points are costly answer
   /// them without the exact distance.
   virtual double evaluate_near_wall(const Eigen::Vector3d& p_mm, Eigen::Vector3d* gradient, double depth_mm) const;
+  /// Prepares `hood` for queries within `radius_mm` of `centre_mm` (evaluate_near_wall_in).
+  /// Default: leaves it empty (every query takes the global search).
+  virtual void gather(const Eigen::Vector3d& centre_mm, double radius_mm, WallNeighbourhood& hood) const;
+  /// evaluate_near_wall, answered from `hood` when it covers `p_mm`: the same value and gradient,
+  /// bit for bit, only cheaper. Points it does not cover take evaluate_near_wall.
+  virtual double evaluate_near_wall_in(const WallNeighbourhood& hood, const Eigen::Vector3d& p_mm,
+                                       Eigen::Vector3d* gradient, double depth_mm) const;
   /// Hessian of the signed distance at `p_mm` (1/mm): the wall's curvature, used to weight
   /// contact forces in the Newton model. Default: central differences of the gradient with a
   /// 1e-4 mm step; override when a closed form is at hand.
@@ -195,6 +216,12 @@ class CenterlineWallDistance final : public WallDistance {
   CenterlineWallDistance& operator=(CenterlineWallDistance&&) noexcept;
 
   double evaluate(const Eigen::Vector3d& p_mm, Eigen::Vector3d* gradient) const override;
+  /// The segments that can be nearest somewhere in the ball: those whose capsule value at the
+  /// centre is within (L_s + L_best) radius of the smallest (L: a capsule value's Lipschitz
+  /// constant, 1 + the radius slope), so that none left out can win inside it.
+  void gather(const Eigen::Vector3d& centre_mm, double radius_mm, WallNeighbourhood& hood) const override;
+  double evaluate_near_wall_in(const WallNeighbourhood& hood, const Eigen::Vector3d& p_mm, Eigen::Vector3d* gradient,
+                               double depth_mm) const override;
   /// Closed form: (I - g g^T - a a^T) / |p - c| near a segment (axis a), without a a^T near a node.
   Eigen::Matrix3d hessian(const Eigen::Vector3d& p_mm) const override;
 
