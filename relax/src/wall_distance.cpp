@@ -111,11 +111,14 @@ Eigen::Vector3d closest_on_triangle(const Eigen::Vector3d& p, const Eigen::Vecto
 // Closest-point queries through a lazily filled grid of candidate faces. For a cell of centre c
 // and half diagonal e whose centre lies D from the surface, the face nearest to any point of the
 // cell lies within D + 2e of c (it is within D + e of the point): those faces are the cell's
-// candidates, and a query scans them instead of walking the AABB tree (which, for points a few
-// millimetres inside a wide lumen, visits the many faces at about the same distance). Cells whose
-// lists would be long (deep inside a wide lumen) keep using the tree, or, for
-// evaluate_near_wall, answer -depth when all their points are deeper. The contents of a cell are
-// a pure function of the cell, so answers do not depend on the order of the queries.
+// candidates, listed by distance from c, and a query at t from c scans them until a face's
+// distance less t exceeds the best found (instead of walking the AABB tree, which, for points a
+// few millimetres inside a wide lumen, visits the many faces at about the same distance: 20-30 us
+// a query on the patient aorta). The lists are gathered from a fixed binning of the faces (cells
+// of twice the mean edge), not the tree. Cells whose lists would be very long (far inside a wide
+// lumen) keep using the tree, or, for evaluate_near_wall, answer -depth when all their points
+// are deeper. The contents of a cell are a pure function of the cell, so answers do not depend on
+// the order of the queries.
 struct MeshWallDistance::Impl {
   geometry::SurfaceDistance surface;
   std::vector<Eigen::Vector3d> vertices;
@@ -123,7 +126,11 @@ struct MeshWallDistance::Impl {
   std::vector<Eigen::Vector3d> face_normals;  // unit, pointing out of the lumen
   MeshSign sign;
   double h = 1, inv_h = 1, half_diagonal = 0.5;
-  static constexpr int kMaxCandidates = 128;
+  static constexpr int kMaxCandidates = 2048;
+  struct Candidate {
+    float key;  // distance from the cell centre, rounded down
+    int face;
+  };
   struct Cell {
     Eigen::Vector3d centre{0, 0, 0};
     double centre_distance = 0;  // unsigned distance of the centre to the surface
@@ -132,8 +139,17 @@ struct MeshWallDistance::Impl {
     int begin = 0, count = -1;  // candidate range; -1: not listed yet, -2: too many (use the tree)
   };
   mutable std::unordered_map<std::uint64_t, Cell> cells;
-  mutable std::vector<int> candidates;
+  mutable std::vector<Candidate> candidates;
   mutable std::vector<int> scratch;
+  // The binning: cells of `bin` mm, each with the faces whose bounding box meets it (CSR).
+  double bin = 1, inv_bin = 1;
+  Eigen::Vector3d bin_origin{0, 0, 0};
+  std::array<long, 3> bin_dims{0, 0, 0};
+  std::vector<std::uint32_t> bin_start;  // size cells + 1
+  std::vector<int> bin_faces;
+  mutable std::vector<std::uint32_t> stamp;  // per face: the gather that last saw it
+  mutable std::uint32_t gather_id = 0;
+  mutable std::vector<std::pair<double, int>> gathered;
 
   Impl(const TriangleMesh& mesh, MeshSign s) : surface(mesh), vertices(mesh.vertices), faces(mesh.faces), sign(s) {
     face_normals.resize(mesh.faces.size());
@@ -156,6 +172,70 @@ struct MeshWallDistance::Impl {
     h = std::clamp(1.0 * edge_sum / (3.0 * static_cast<double>(mesh.faces.size())), 0.05, 5.0);
     inv_h = 1.0 / h;
     half_diagonal = 0.5 * std::sqrt(3.0) * h;
+    build_bins(mesh);
+  }
+
+  void build_bins(const TriangleMesh& mesh) {
+    Eigen::Vector3d lo = Eigen::Vector3d::Constant(std::numeric_limits<double>::infinity()), hi = -lo;
+    for (const auto& v : mesh.vertices) lo = lo.cwiseMin(v), hi = hi.cwiseMax(v);
+    const Eigen::Vector3d extent = (hi - lo).cwiseMax(1e-9);
+    // Twice the mean edge, coarser when the table would pass 2 million cells.
+    bin = std::max(2.0 * h, std::cbrt(extent.prod() / 2.0e6));
+    inv_bin = 1.0 / bin;
+    bin_origin = lo;
+    for (int a = 0; a < 3; ++a) bin_dims[a] = static_cast<long>(std::floor(extent(a) * inv_bin)) + 1;
+    const std::size_t count = static_cast<std::size_t>(bin_dims[0] * bin_dims[1] * bin_dims[2]);
+    std::vector<std::pair<std::uint32_t, int>> entries;
+    for (std::size_t i = 0; i < mesh.faces.size(); ++i) {
+      if (face_normals[i].squaredNorm() == 0) continue;  // degenerate: never the only nearest face
+      const auto& f = mesh.faces[i];
+      const Eigen::Vector3d a = mesh.vertices[f[0]], b = mesh.vertices[f[1]], c = mesh.vertices[f[2]];
+      const auto c0 = bin_of(a.cwiseMin(b).cwiseMin(c)), c1 = bin_of(a.cwiseMax(b).cwiseMax(c));
+      for (long x = c0[0]; x <= c1[0]; ++x)
+        for (long y = c0[1]; y <= c1[1]; ++y)
+          for (long z = c0[2]; z <= c1[2]; ++z) entries.emplace_back(bin_index(x, y, z), static_cast<int>(i));
+    }
+    std::sort(entries.begin(), entries.end());
+    bin_start.assign(count + 1, 0);
+    for (const auto& e : entries) ++bin_start[e.first + 1];
+    for (std::size_t k = 0; k < count; ++k) bin_start[k + 1] += bin_start[k];
+    bin_faces.resize(entries.size());
+    for (std::size_t k = 0; k < entries.size(); ++k) bin_faces[k] = entries[k].second;
+    stamp.assign(mesh.faces.size(), 0);
+  }
+  std::array<long, 3> bin_of(const Eigen::Vector3d& p) const {
+    std::array<long, 3> c{};
+    for (int a = 0; a < 3; ++a)
+      c[a] = std::clamp(static_cast<long>(std::floor((p(a) - bin_origin(a)) * inv_bin)), 0L, bin_dims[a] - 1);
+    return c;
+  }
+  std::uint32_t bin_index(long x, long y, long z) const {
+    return static_cast<std::uint32_t>((z * bin_dims[1] + y) * bin_dims[0] + x);
+  }
+
+  // The non-degenerate faces within `radius` of c with their distances (into `gathered`), from
+  // the bins that meet the ball's box (a point outside the grid is clamped onto its border
+  // cells, which hold every face beyond them in that direction).
+  void gather_faces(const Eigen::Vector3d& c, double radius) const {
+    gathered.clear();
+    if (++gather_id == 0) {
+      std::fill(stamp.begin(), stamp.end(), 0);
+      gather_id = 1;
+    }
+    const auto c0 = bin_of(c - Eigen::Vector3d::Constant(radius)), c1 = bin_of(c + Eigen::Vector3d::Constant(radius));
+    const double r2 = radius * radius;
+    for (long z = c0[2]; z <= c1[2]; ++z)
+      for (long y = c0[1]; y <= c1[1]; ++y) {
+        const std::uint32_t row = bin_index(0, y, z);
+        for (std::uint32_t k = bin_start[row + c0[0]]; k < bin_start[row + c1[0] + 1]; ++k) {
+          const int f = bin_faces[k];
+          if (stamp[static_cast<std::size_t>(f)] == gather_id) continue;
+          stamp[static_cast<std::size_t>(f)] = gather_id;
+          const auto& t = faces[static_cast<std::size_t>(f)];
+          const double d2 = (c - closest_on_triangle(c, vertices[t[0]], vertices[t[1]], vertices[t[2]])).squaredNorm();
+          if (d2 <= r2) gathered.emplace_back(std::sqrt(d2), f);
+        }
+      }
   }
 
   // Sign of p from its closest point and face (MeshSign).
@@ -193,15 +273,19 @@ struct MeshWallDistance::Impl {
       cell.count = -2;
       return;
     }
-    surface.faces_within(cell.centre, cell.centre_distance + 2 * half_diagonal + 1e-9 * (1 + cell.centre_distance),
-                         scratch);
-    if (scratch.empty() || static_cast<int>(scratch.size()) > kMaxCandidates) {
+    gather_faces(cell.centre, cell.centre_distance + 2 * half_diagonal + 1e-9 * (1 + cell.centre_distance));
+    if (gathered.empty() || static_cast<int>(gathered.size()) > kMaxCandidates) {
       cell.count = -2;
       return;
     }
+    std::sort(gathered.begin(), gathered.end());
     cell.begin = static_cast<int>(candidates.size());
-    cell.count = static_cast<int>(scratch.size());
-    candidates.insert(candidates.end(), scratch.begin(), scratch.end());
+    cell.count = static_cast<int>(gathered.size());
+    for (const auto& [d, f] : gathered) {
+      float key = static_cast<float>(d);
+      if (static_cast<double>(key) > d) key = std::nextafter(key, -std::numeric_limits<float>::infinity());
+      candidates.push_back({key, f});
+    }
   }
 
   // Closest face and point (ties: the lower face index).
@@ -213,15 +297,16 @@ struct MeshWallDistance::Impl {
       face = c.face;
       return;
     }
-    double best = std::numeric_limits<double>::infinity();
-    face = candidates[static_cast<std::size_t>(cell.begin)];
-    point = vertices[faces[static_cast<std::size_t>(face)][0]];
+    double best2 = std::numeric_limits<double>::infinity(), best = best2;
+    face = -1;
+    const double t = (p - cell.centre).norm() * (1 + 1e-12) + 1e-12;
     for (int k = cell.begin; k < cell.begin + cell.count; ++k) {
-      const int f = candidates[static_cast<std::size_t>(k)];
-      const auto& t = faces[static_cast<std::size_t>(f)];
-      const Eigen::Vector3d q = closest_on_triangle(p, vertices[t[0]], vertices[t[1]], vertices[t[2]]);
+      const Candidate& c = candidates[static_cast<std::size_t>(k)];
+      if (static_cast<double>(c.key) - t > best) break;  // farther than best from p
+      const auto& tri = faces[static_cast<std::size_t>(c.face)];
+      const Eigen::Vector3d q = closest_on_triangle(p, vertices[tri[0]], vertices[tri[1]], vertices[tri[2]]);
       const double d2 = (p - q).squaredNorm();
-      if (d2 < best) best = d2, point = q, face = f;
+      if (d2 < best2 || (d2 == best2 && c.face < face)) best2 = d2, best = std::sqrt(d2), point = q, face = c.face;
     }
   }
 
