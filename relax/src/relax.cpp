@@ -405,6 +405,7 @@ struct Con {
 // moves of the next iterations (larger ones list more candidates, smaller ones are re-gathered
 // more often; 0.75 to 1.5 measured the same on the bench).
 constexpr double kHoodRadius = 1.0;  // segment lengths
+constexpr std::size_t kStallSteps = 20;
 
 class Solver {
  public:
@@ -487,6 +488,12 @@ class Solver {
       };
       if (feasible)
         while (mu_ > mu_min && barrier_error(P, es) <= 10.0 * mu_ / e_scale_) decrease_mu();
+      // A barrier problem whose last 20 steps together lowered its merit by less than mu is
+      // solved as far as its steps can tell: contacts sliding over the creases of a faceted wall
+      // keep the optimality error from ever reaching 10 mu (hundreds of tiny steps otherwise).
+      if (feasible && mu_ > mu_min && merit_history.size() > kStallSteps &&
+          merit_history[merit_history.size() - 1 - kStallSteps] - merit_history.back() <= mu_)
+        decrease_mu();
       // Stagnation at the floor: the last 5 accepted steps together lowered the energy by less than
       // a tenth of the energy tolerance. Contacts that slide over creases of the wall keep the
       // optimality error and the damped steps from ever becoming small, although nothing changes
@@ -745,7 +752,14 @@ class Solver {
         c.penalty = false;
         if (is_segment_kind(k)) continue;
         const double v = value(k, b, es, ws);
-        if (v >= nominal_[k]) {
+        if (k == kT) {
+          // A bend at (or a rounding error below) theta_max, where the navigator leaves its
+          // joints, would start a barrier of vanishing slack whose huge weight swamps the
+          // factorisation: such a joint gets half the tolerance band as slack.
+          const double half = 0.5 * (tolerance_[k] - nominal_[k]);
+          if (v >= tolerance_[k]) c.penalty = true;
+          else if (v > nominal_[k] - half) c.bound = std::min(tolerance_[k], v + half);
+        } else if (v >= nominal_[k]) {
           if (v < tolerance_[k]) c.bound = 0.5 * (v + tolerance_[k]);
           else c.penalty = true;
         }

@@ -68,7 +68,7 @@ void expect_invariants(const relax::RelaxResult& res, const navigation::Guidewir
       EXPECT_LE(tube.signed_distance(q), -r + wall_tol_mm) << "segment " << i << " sample " << k;
     }
   }
-  EXPECT_LE(navigation::max_free_joint_deviation(w), w.properties.theta_max_rad + 1e-9);
+  EXPECT_LE(navigation::max_free_joint_deviation(w), w.properties.theta_max_rad + relax::RelaxOptions{}.angle_tolerance_rad);
   for (int j = 0; j <= first; ++j)
     EXPECT_EQ(w.joint_positions_mm[j], navigation::forward_kinematics(input)[j]) << "fixed joint " << j;
 }

@@ -55,8 +55,10 @@
 // mu follows IPOPT's monotone rule: start 1e-4 e_s, e_s = (k + k_h l^2), and once the barrier
 // problem is solved to 10 mu (dual residual and slack * z - mu), or its Newton step is below the
 // step tolerance, or (after a step at this mu) the undamped Newton step would lower the merit by
-// less than mu (sliding over creases keeps the optimality error from ever getting small), or no
-// step is acceptable even with Levenberg damping, mu <- max(1e-11 e_s, min(mu / 5, mu^1.5)). The multipliers take the fraction-
+// less than mu (sliding over creases keeps the optimality error from ever getting small), or the
+// last 20 accepted steps together lowered it by less than mu (damped steps crawling over the
+// facets of a mesh), or no step is acceptable even with Levenberg damping,
+// mu <- max(1e-11 e_s, min(mu / 5, mu^1.5)). The multipliers take the fraction-
 // to-the-boundary step and stay within 1e10 of mu / slack.
 // Line search on phi_mu (Armijo), from the largest step that keeps the linearised slacks >= 1% of
 // theirs and moves no joint more than max_step_mm (4 l): every segment of x + alpha dx is first
@@ -89,7 +91,14 @@
 // violated constraint is in penalty mode (1/2 rho (v - target)^2, rho = 1e6 e_s / l^2, target a
 // little inside the bound) until it is strictly inside, then joins the barrier; the energy may rise
 // in that phase. A start between the bound and the tolerance gets its bound moved halfway to the
-// tolerance (strictly feasible, no penalty).
+// tolerance (strictly feasible, no penalty); a bend at theta_max or within half the angle
+// tolerance below it gets half that band as slack (the navigator leaves joints exactly at
+// theta_max: a slack of rounding size would give the barrier a weight that swamps the
+// factorisation, and no step would be admissible).
+//
+// Wall queries go through one WallNeighbourhood per free segment (WallDistance::gather), re-centred
+// on the segment's midpoint when it no longer covers both ends: a centerline tube then scans the
+// few capsules that can be nearest there instead of its global grid (same answers, bit for bit).
 //
 // HomeSpringParameters: this solver uses home_spring_stiffness (k_h), max_iterations and
 // tolerance_mm (the step tolerance). damping and time_step_s belong to an explicit (dynamic)
@@ -240,7 +249,7 @@ struct RelaxOptions {
                                        ///< step would lower the energy by less than this fraction of it
   double wall_tolerance_mm = 1e-5;     ///< accepted approach past r to the wall (mm); the barrier keeps
                                        ///< contacts within half of it
-  double angle_tolerance_rad = 1e-9;   ///< accepted bend past theta_max (rad)
+  double angle_tolerance_rad = 1e-6;   ///< accepted bend past theta_max (rad)
   double max_step_mm = -1.0;           ///< cap on one step's largest joint move; < 0: 4 l
   int max_active_set_iterations = 10;  ///< unused since the interior-point solver (kept for compatibility)
   int max_line_search_steps = 12;      ///< step halvings before a Levenberg retry
