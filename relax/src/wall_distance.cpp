@@ -357,14 +357,15 @@ double MeshWallDistance::evaluate_near_wall(const Eigen::Vector3d& p, Eigen::Vec
 // polylines. The relaxation queries thousands of points per iteration, all within about one lumen
 // radius of the centerline: a uniform grid of cell size h >= the largest radius answers those from
 // the 27 cells around the query, since any segment outside them is at least h away, so its value
-// is at least h - r_max; farther points are answered by scanning every segment.
+// is at least h - r_max; farther points are answered by scanning every segment. Neighbourhoods
+// (gather) collect their candidates through a hierarchy of bounding spheres over consecutive
+// segments instead: its pruning bound does not grow with the cell size.
 struct CenterlineWallDistance::Impl {
   struct Segment {
     Eigen::Vector3d a, e;  // start, end - start
     double inv_len2 = 0;   // 1 / |e|^2 (0 for a degenerate segment)
     double r0 = 0, r1 = 0, r_max = 0;
     double lipschitz = 1;  // of the capsule value: 1 + the radius slope
-    std::array<int, 6> cells{0, 0, 0, -1, -1, -1};  // grid index box of the segment (lo x y z, hi x y z)
   };
   double lipschitz_max = 1;
   std::vector<Segment> segments;
@@ -402,10 +403,11 @@ struct CenterlineWallDistance::Impl {
         lipschitz_max = std::max(lipschitz_max, g.lipschitz);
         segments.push_back(g);
       }
+    if (!segments.empty()) build_node(0, static_cast<int>(segments.size()));
     // Bounds of the grid index (21 bits per axis); beyond them every segment is scanned.
     std::vector<std::pair<std::uint64_t, int>> entries;
     for (int i = 0; i < static_cast<int>(segments.size()); ++i) {
-      Segment& g = segments[i];
+      const Segment& g = segments[i];
       const Eigen::Vector3d p0 = g.a.cwiseMin(g.a + g.e), p1 = g.a.cwiseMax(g.a + g.e);
       const long x0 = cell(p0.x(), 0), x1 = cell(p1.x(), 0), y0 = cell(p0.y(), 1), y1 = cell(p1.y(), 1);
       const long z0 = cell(p0.z(), 2), z1 = cell(p1.z(), 2);
@@ -414,8 +416,6 @@ struct CenterlineWallDistance::Impl {
         grid_ok = false;
         break;
       }
-      g.cells = {static_cast<int>(x0), static_cast<int>(y0), static_cast<int>(z0),
-                 static_cast<int>(x1), static_cast<int>(y1), static_cast<int>(z1)};
       for (long x = x0; x <= x1; ++x)
         for (long y = y0; y <= y1; ++y)
           for (long z = z0; z <= z1; ++z) entries.emplace_back(key(x, y, z), i);
@@ -514,46 +514,58 @@ struct CenterlineWallDistance::Impl {
     return n.value;
   }
 
+  // A hierarchy of bounding spheres over runs of consecutive segments (a polyline is spatially
+  // coherent, so halving the index range halves the space): each node bounds its segments' axes
+  // and knows their largest radius, so a node farther than bound + that radius holds no segment
+  // whose value can be <= bound.
+  struct Node {
+    Eigen::Vector3d centre{0, 0, 0};
+    double radius = 0, r_max = 0;
+    int begin = 0, end = 0;   // segment range
+    int left = -1, right = -1;  // children (leaves: -1)
+  };
+  std::vector<Node> nodes;
+  int build_node(int begin, int end) {
+    Node nd;
+    nd.begin = begin;
+    nd.end = end;
+    Eigen::Vector3d lo = Eigen::Vector3d::Constant(std::numeric_limits<double>::infinity()), hi = -lo;
+    for (int i = begin; i < end; ++i) {
+      const Segment& g = segments[static_cast<std::size_t>(i)];
+      lo = lo.cwiseMin(g.a).cwiseMin(g.a + g.e);
+      hi = hi.cwiseMax(g.a).cwiseMax(g.a + g.e);
+      nd.r_max = std::max(nd.r_max, g.r_max);
+    }
+    nd.centre = 0.5 * (lo + hi);
+    nd.radius = 0.5 * (hi - lo).norm();
+    const int id = static_cast<int>(nodes.size());
+    nodes.push_back(nd);
+    if (end - begin > 4) {
+      const int mid = begin + (end - begin) / 2;
+      const int l = build_node(begin, mid), r = build_node(mid, end);
+      nodes[static_cast<std::size_t>(id)].left = l;
+      nodes[static_cast<std::size_t>(id)].right = r;
+    }
+    return id;
+  }
+
   // Calls visit(i, value of segment i at p) for every segment whose value at p can be <= `bound`
-  // (at least those; each once). A segment is visited in the grid cell of its axis point nearest
-  // p only, and a cell is skipped when its distance from p less its widest radius exceeds `bound`.
+  // (at least those; each once).
   template <class Visit>
   void segments_below(const Eigen::Vector3d& p, double bound, Visit&& visit) const {
-    const long cx = cell(p.x(), 0), cy = cell(p.y(), 1), cz = cell(p.z(), 2);
-    const double reach = std::max(bound + r_max, 0.0);
-    const long k = static_cast<long>(std::ceil(reach * inv_h));
-    const bool use_grid = grid_ok && k < 64 && (2 * k + 1) * (2 * k + 1) * (2 * k + 1) < static_cast<long>(segments.size()) &&
-                          cx - k >= 0 && cy - k >= 0 && cz - k >= 0 && cx + k < (1L << 20) && cy + k < (1L << 20) &&
-                          cz + k < (1L << 20);
-    if (!use_grid) {
-      for (int i = 0; i < static_cast<int>(segments.size()); ++i) visit(i, capsule_value(segments[i], p));
-      return;
-    }
-    const Eigen::Vector3d local = (p - origin) * inv_h;
-    auto gap = [](long index, double u) { return std::max({0.0, index - u, u - (index + 1)}); };
-    for (long x = cx - k; x <= cx + k; ++x) {
-      const double gx = gap(x, local.x()) * h;
-      for (long y = cy - k; y <= cy + k; ++y) {
-        const double gy = gap(y, local.y()) * h;
-        for (long z = cz - k; z <= cz + k; ++z) {
-          const auto range = cell_range(x, y, z);
-          if (range.first == range.second) continue;
-          const double gz = gap(z, local.z()) * h;
-          if (std::sqrt(gx * gx + gy * gy + gz * gz) - cell_r_max[range.first] > bound) continue;
-          for (int q = range.first; q < range.second; ++q) {
-            const int i = cell_segments[q];
-            const Segment& g = segments[i];
-            const double t = std::clamp((p - g.a).dot(g.e) * g.inv_len2, 0.0, 1.0);
-            const Eigen::Vector3d near = g.a + t * g.e;
-            // The owning cell, clamped to the segment's own box against rounding.
-            if (std::clamp(cell(near.x(), 0), long{g.cells[0]}, long{g.cells[3]}) != x ||
-                std::clamp(cell(near.y(), 1), long{g.cells[1]}, long{g.cells[4]}) != y ||
-                std::clamp(cell(near.z(), 2), long{g.cells[2]}, long{g.cells[5]}) != z)
-              continue;
-            visit(i, (p - near).norm() - (g.r0 + t * (g.r1 - g.r0)));
-          }
-        }
+    if (nodes.empty()) return;
+    std::array<int, 128> stack{};
+    int top = 0;
+    stack[top++] = 0;
+    while (top > 0) {
+      const Node& nd = nodes[static_cast<std::size_t>(stack[--top])];
+      if ((p - nd.centre).norm() - nd.radius - nd.r_max > bound) continue;
+      if (nd.left < 0 || top + 2 > static_cast<int>(stack.size())) {
+        for (int i = nd.begin; i < nd.end; ++i) visit(i, capsule_value(segments[static_cast<std::size_t>(i)], p));
+        continue;
       }
+      stack[top++] = nd.right;
+      stack[top++] = nd.left;
     }
   }
 
