@@ -367,6 +367,13 @@ void eval_walls(const Problem& pb, const NearWall& wall, const std::vector<Vec3>
 }
 
 Mat3 psd(const Mat3& H) {
+  // Already positive semidefinite (every principal minor >= 0, to rounding): as it is. A tube's
+  // closed-form Hessian always is; only finite differences (meshes) need the eigen-decomposition.
+  const double scale = H.diagonal().cwiseAbs().maxCoeff(), eps = 1e-12 * scale * scale;
+  if (H(0, 0) >= 0 && H(1, 1) >= 0 && H(2, 2) >= 0 && H(0, 0) * H(1, 1) - H(0, 1) * H(1, 0) >= -eps &&
+      H(0, 0) * H(2, 2) - H(0, 2) * H(2, 0) >= -eps && H(1, 1) * H(2, 2) - H(1, 2) * H(2, 1) >= -eps &&
+      H.determinant() >= -eps * scale)
+    return H;
   Eigen::SelfAdjointEigenSolver<Mat3> es(H);
   const Eigen::Vector3d ev = es.eigenvalues().cwiseMax(0.0);
   return es.eigenvectors() * ev.asDiagonal() * es.eigenvectors().transpose();
