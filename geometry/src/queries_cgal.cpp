@@ -82,23 +82,6 @@ SurfaceDistance::Closest SurfaceDistance::closest(const Eigen::Vector3d& p_mm) c
   return c;
 }
 
-void SurfaceDistance::faces_within(const Eigen::Vector3d& centre_mm, double radius_mm, std::vector<int>& faces) const {
-  faces.clear();
-  // The ball's bounding box gathers the candidates, the exact point-triangle distance decides
-  // (a Sphere_3 query would be the sphere's surface for the tree's boxes, missing the faces of
-  // nodes that lie wholly inside it).
-  std::vector<TriTree::Primitive_id> hits;
-  const CGAL::Bbox_3 box(centre_mm.x() - radius_mm, centre_mm.y() - radius_mm, centre_mm.z() - radius_mm,
-                         centre_mm.x() + radius_mm, centre_mm.y() + radius_mm, centre_mm.z() + radius_mm);
-  impl_->tree.all_intersected_primitives(box, std::back_inserter(hits));
-  const Point c = to_cgal(centre_mm);
-  const double r2 = radius_mm * radius_mm;
-  for (const auto& h : hits)
-    if (CGAL::squared_distance(c, *h) <= r2)
-      faces.push_back(impl_->face_of[static_cast<std::size_t>(h - impl_->triangles.cbegin())]);
-  std::sort(faces.begin(), faces.end());
-}
-
 bool SurfaceDistance::inside(const Eigen::Vector3d& p_mm) const {
   // Parity of crossings along three fixed, irrational-ish directions; the majority vote
   // absorbs a ray that grazes an edge or vertex (counted twice or not at all).

@@ -32,13 +32,19 @@ Eigen::Matrix3d WallDistance::hessian(const Eigen::Vector3d& p) const {
   return 0.5 * (H + H.transpose());
 }
 
-double WallDistance::evaluate_near_wall(const Eigen::Vector3d& p, Eigen::Vector3d* gradient, double depth_mm) const {
-  const double d = evaluate(p, gradient);
+namespace {
+// max(d, -depth), the gradient zeroed where clamped (evaluate_near_wall's contract).
+double clamp_to_depth(double d, Eigen::Vector3d* gradient, double depth_mm) {
   if (d < -depth_mm) {
     if (gradient) gradient->setZero();
     return -depth_mm;
   }
   return d;
+}
+}  // namespace
+
+double WallDistance::evaluate_near_wall(const Eigen::Vector3d& p, Eigen::Vector3d* gradient, double depth_mm) const {
+  return clamp_to_depth(evaluate(p, gradient), gradient, depth_mm);
 }
 
 void WallDistance::gather(const Eigen::Vector3d& centre_mm, double /*radius_mm*/, WallNeighbourhood& hood) const {
@@ -140,7 +146,6 @@ struct MeshWallDistance::Impl {
   };
   mutable std::unordered_map<std::uint64_t, Cell> cells;
   mutable std::vector<Candidate> candidates;
-  mutable std::vector<int> scratch;
   // The binning: cells of `bin` mm, each with the faces whose bounding box meets it (CSR).
   double bin = 1, inv_bin = 1;
   Eigen::Vector3d bin_origin{0, 0, 0};
@@ -214,8 +219,7 @@ struct MeshWallDistance::Impl {
   }
 
   // The non-degenerate faces within `radius` of c with their distances (into `gathered`), from
-  // the bins that meet the ball's box (a point outside the grid is clamped onto its border
-  // cells, which hold every face beyond them in that direction).
+  // the bins that meet the ball's box (clipped to the binning, outside which no face lies).
   void gather_faces(const Eigen::Vector3d& c, double radius) const {
     gathered.clear();
     if (++gather_id == 0) {
@@ -341,12 +345,7 @@ double MeshWallDistance::evaluate_near_wall(const Eigen::Vector3d& p, Eigen::Vec
     if (gradient) gradient->setZero();
     return -depth_mm;
   }
-  const double d = impl_->evaluate(p, cell, gradient);
-  if (d < -depth_mm) {
-    if (gradient) gradient->setZero();
-    return -depth_mm;
-  }
-  return d;
+  return clamp_to_depth(impl_->evaluate(p, cell, gradient), gradient, depth_mm);
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -607,8 +606,6 @@ struct CenterlineWallDistance::Impl {
   }
 };
 
-
-
 CenterlineWallDistance::CenterlineWallDistance(const Centerline& centerline) {
   if (centerline.branches.empty()) throw InvalidInputError("centerline", "has no branches");
   for (const auto& node : centerline.nodes)
@@ -660,12 +657,7 @@ double CenterlineWallDistance::evaluate_near_wall_in(const WallNeighbourhood& ho
   }
   Impl::Near n;
   impl_->finish(p, best, n);
-  const double d = Impl::value_of(n, gradient);
-  if (d < -depth_mm) {
-    if (gradient) gradient->setZero();
-    return -depth_mm;
-  }
-  return d;
+  return clamp_to_depth(Impl::value_of(n, gradient), gradient, depth_mm);
 }
 
 Eigen::Matrix3d CenterlineWallDistance::hessian(const Eigen::Vector3d& p) const {

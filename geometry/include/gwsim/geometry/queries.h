@@ -38,9 +38,6 @@ class SurfaceDistance {
   /// Unsigned distance to the surface.
   double distance_mm(const Eigen::Vector3d& p_mm) const;
   Closest closest(const Eigen::Vector3d& p_mm) const;
-  /// Input face indices (ascending) of the non-degenerate faces that meet the closed ball of
-  /// `radius_mm` around `centre_mm` (replaces `faces`).
-  void faces_within(const Eigen::Vector3d& centre_mm, double radius_mm, std::vector<int>& faces) const;
   /// Inside the closed surface (ray parity, majority of three rays). Meaningful only for
   /// closed() meshes.
   bool inside(const Eigen::Vector3d& p_mm) const;

@@ -189,10 +189,11 @@ enum class MeshSign {
 
 /// Signed distance to a triangle surface (closest point). Queries go through a grid of cells,
 /// filled as they are first visited, that lists for each cell the faces one of which is nearest
-/// to any point in it (the mean edge wide; near the wall a few dozen faces); cells deep inside a
-/// wide lumen, whose lists would be long, use geometry::SurfaceDistance's AABB tree. Exact either
-/// way, and the answer does not depend on earlier queries. Not thread-safe (the grid fills as it
-/// is queried): one object per thread.
+/// to any point in it (the mean edge wide), by distance from the cell's centre, so that a query
+/// stops early; the lists come from a fixed binning of the faces. Cells whose list would pass
+/// 2048 faces or whose centre lies more than 8 cells from the wall use geometry::SurfaceDistance's
+/// AABB tree. Exact either way, and the answer does not depend on earlier queries. Not
+/// thread-safe (the grid fills as it is queried): one object per thread.
 class MeshWallDistance final : public WallDistance {
  public:
   /// Throws InvalidInputError for a mesh without faces or with bad indices.
