@@ -303,6 +303,7 @@ struct MeshWallDistance::Impl {
     }
     double best2 = std::numeric_limits<double>::infinity(), best = best2;
     face = -1;
+    point = p;  // replaced by the first candidate (a listed cell has at least one)
     const double t = (p - cell.centre).norm() * (1 + 1e-12) + 1e-12;
     for (int k = cell.begin; k < cell.begin + cell.count; ++k) {
       const Candidate& c = candidates[static_cast<std::size_t>(k)];

@@ -101,8 +101,11 @@ TEST(SelectCli, RanksTheCatalogueOnThePhantomAndEveryRunReplays) {
   const auto& list = ranking["groups"][0]["ranking"];
   EXPECT_EQ(list[0]["wire"], "014-floppy-angled");
   EXPECT_TRUE(list[0]["reached"].get<bool>());
-  for (const auto& r : list)
-    if (r["wire"] == "035-super-stiff-straight") EXPECT_FALSE(r["reached"].get<bool>()) << r["outcome"];
+  for (const auto& r : list) {
+    if (r["wire"] == "035-super-stiff-straight") {
+      EXPECT_FALSE(r["reached"].get<bool>()) << r["outcome"];
+    }
+  }
   // A render per wire (when GL is there), named in the report.
   const std::string md = read_text(out / "report.md");
   EXPECT_NE(md.find("Ranking rule: wires that reach the target first"), std::string::npos);

@@ -247,7 +247,9 @@ TEST(Relax, MeshWallDistanceGridAgreesWithTheTree) {
     ASSERT_NEAR(std::abs(d), tree.distance_mm(p), 1e-9) << p.transpose();
     inside += d < 0 ? 1 : 0;
     // The sign agrees with the analytic tube wherever the point is clearly off the faceted wall.
-    if (std::abs(tube.signed_distance(p)) > 0.2) EXPECT_EQ(d < 0, tube.signed_distance(p) < 0) << p.transpose();
+    if (std::abs(tube.signed_distance(p)) > 0.2) {
+      EXPECT_EQ(d < 0, tube.signed_distance(p) < 0) << p.transpose();
+    }
     const double near = wall.evaluate_near_wall(p, nullptr, 1.0);
     EXPECT_EQ(near, std::max(d, -1.0)) << p.transpose();
   }

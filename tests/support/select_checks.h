@@ -50,7 +50,9 @@ inline int expect_consistent_report(const std::filesystem::path& out, double tol
       SCOPED_TRACE(g["case"].get<std::string>() + " / " + name + ": " + outcome);
       ++n;
       EXPECT_EQ(r["rank"].get<int>(), static_cast<int>(i) + 1);
-      if (i > 0) EXPECT_LE(rank_key(list[i - 1]), rank_key(r)) << "ranking out of the rule's order";
+      if (i > 0) {
+        EXPECT_LE(rank_key(list[i - 1]), rank_key(r)) << "ranking out of the rule's order";
+      }
       const bool reached = r["reached"], blocked = r["blocked"], unsuitable = r["unsuitable"];
       if (reached) {
         EXPECT_FALSE(unsuitable);
@@ -67,21 +69,26 @@ inline int expect_consistent_report(const std::filesystem::path& out, double tol
       } else {
         EXPECT_TRUE(starts_with(outcome, "did not enter") || starts_with(outcome, "went into") ||
                     starts_with(outcome, "stopped short"));
-        if (starts_with(outcome, "stopped short")) EXPECT_GT(r["tip_to_goal_mm"].get<double>(), tolerance_mm);
+        if (starts_with(outcome, "stopped short")) {
+          EXPECT_GT(r["tip_to_goal_mm"].get<double>(), tolerance_mm);
+        }
       }
       EXPECT_LE(r["reached_depth_mm"].get<double>(), r["goal_depth_mm"].get<double>() + 1e-6);
       if (!unsuitable) {
         // Relaxation never raises the energy of a wire that was inside the lumen; one that was
         // not (a blocked push can leave the wire a hair closer than r by the relaxation's wall
         // distance) is first restored, which may.
-        if (r["relax_start_feasible"].get<bool>())
+        if (r["relax_start_feasible"].get<bool>()) {
           EXPECT_LE(r["relax_energy_after_nmm"].get<double>(), r["relax_energy_before_nmm"].get<double>() * (1 + 1e-9) + 1e-12);
+        }
         EXPECT_NE(r["relax_status"].get<std::string>(), "");
         EXPECT_GE(r["mean_deviation_mm"].get<double>(), 0.0);
         EXPECT_LE(r["mean_deviation_mm"].get<double>(), r["max_deviation_mm"].get<double>() + 1e-12);
       }
       const std::string render = r["render"].get<std::string>();
-      if (!render.empty()) EXPECT_TRUE(std::filesystem::exists(out / render)) << render;
+      if (!render.empty()) {
+        EXPECT_TRUE(std::filesystem::exists(out / render)) << render;
+      }
     }
   }
   return n;
@@ -98,7 +105,10 @@ inline void expect_replay_matches(const std::filesystem::path& out, int job, con
   ASSERT_NE(rec, nullptr) << "job " << job;
   const std::string wire = (*rec)["wire"].get<std::string>(), case_name = (*rec)["case"].get<std::string>();
   std::string stem = case_name;
-  if ((*rec)["variant"] != "default") stem += "-" + (*rec)["variant"].get<std::string>();
+  if ((*rec)["variant"] != "default") {
+    stem += '-';  // (not "-" + string: GCC 12 warns falsely about it, -Wrestrict)
+    stem += (*rec)["variant"].get<std::string>();
+  }
   stem += "-" + wire;
   const auto scripts = out / "scripts";
   const auto nav = dir / ("replay-" + std::to_string(job));
