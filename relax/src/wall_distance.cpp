@@ -130,6 +130,7 @@ struct MeshWallDistance::Impl {
   std::vector<Eigen::Vector3d> vertices;
   std::vector<std::array<int, 3>> faces;
   std::vector<Eigen::Vector3d> face_normals;  // unit, pointing out of the lumen
+  std::vector<double> face_offsets;           // n . a: a face's plane is n . x = offset
   MeshSign sign;
   double h = 1, inv_h = 1, half_diagonal = 0.5;
   static constexpr int kMaxCandidates = 2048;
@@ -172,6 +173,8 @@ struct MeshWallDistance::Impl {
     }
     if (volume6 < 0)
       for (auto& n : face_normals) n = -n;
+    face_offsets.resize(mesh.faces.size());
+    for (std::size_t i = 0; i < mesh.faces.size(); ++i) face_offsets[i] = face_normals[i].dot(mesh.vertices[mesh.faces[i][0]]);
     // Cells of the mean edge: near the wall a cell then lists a few dozen faces (smaller cells
     // list fewer but cost more to fill than they save on the generated phantom).
     h = std::clamp(1.0 * edge_sum / (3.0 * static_cast<double>(mesh.faces.size())), 0.05, 5.0);
@@ -233,9 +236,11 @@ struct MeshWallDistance::Impl {
         const std::uint32_t row = bin_index(0, y, z);
         for (std::uint32_t k = bin_start[row + c0[0]]; k < bin_start[row + c1[0] + 1]; ++k) {
           const int f = bin_faces[k];
-          if (stamp[static_cast<std::size_t>(f)] == gather_id) continue;
-          stamp[static_cast<std::size_t>(f)] = gather_id;
-          const auto& t = faces[static_cast<std::size_t>(f)];
+          const std::size_t fi = static_cast<std::size_t>(f);
+          if (stamp[fi] == gather_id) continue;
+          stamp[fi] = gather_id;
+          if (std::abs(face_normals[fi].dot(c) - face_offsets[fi]) > radius) continue;  // its plane is farther
+          const auto& t = faces[fi];
           const double d2 = (c - closest_on_triangle(c, vertices[t[0]], vertices[t[1]], vertices[t[2]])).squaredNorm();
           if (d2 <= r2) gathered.emplace_back(std::sqrt(d2), f);
         }
@@ -308,7 +313,10 @@ struct MeshWallDistance::Impl {
     for (int k = cell.begin; k < cell.begin + cell.count; ++k) {
       const Candidate& c = candidates[static_cast<std::size_t>(k)];
       if (static_cast<double>(c.key) - t > best) break;  // farther than best from p
-      const auto& tri = faces[static_cast<std::size_t>(c.face)];
+      // The distance to the face's plane bounds the distance to the face from below.
+      const std::size_t fi = static_cast<std::size_t>(c.face);
+      if (std::abs(face_normals[fi].dot(p) - face_offsets[fi]) > best * (1 + 1e-12) + 1e-12) continue;
+      const auto& tri = faces[fi];
       const Eigen::Vector3d q = closest_on_triangle(p, vertices[tri[0]], vertices[tri[1]], vertices[tri[2]]);
       const double d2 = (p - q).squaredNorm();
       if (d2 < best2 || (d2 == best2 && c.face < face)) best2 = d2, best = std::sqrt(d2), point = q, face = c.face;
