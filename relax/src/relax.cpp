@@ -617,6 +617,28 @@ class Solver {
               std::swap(es_t, es_l_);
               std::swap(ws_t, ws_l_);
               ok = true;
+            } else {
+              // Segments whose interior now reaches past its bound (a crease the straight step
+              // slid over): the local correction once more, with those peaks pulled back too, at
+              // the cost of one more wall evaluation instead of a projection's factorisation.
+              seg_fix_.assign(pb_.n, std::numeric_limits<double>::quiet_NaN());
+              bool any = false;
+              for (int b = 0; b < pb_.n; ++b)
+                if (seg_ok_[b] && ws_l_.seg_interior[b] && !(ws_l_.seg_max[b] + pb_.r < seg_bound_[b])) {
+                  seg_fix_[b] = ws_l_.seg_s[b];
+                  any = true;
+                }
+              if (any) {
+                follow_wall(trial, alpha, local_, &ws);
+                exact_energy(pb_, local_, true, es_l_);
+                eval_walls(pb_, wall_, local_, ws_l_, &frozen_s2_);
+                if (admissible(es_l_, ws_l_)) {
+                  trial.swap(local_);
+                  std::swap(es_t, es_l_);
+                  std::swap(ws_t, ws_l_);
+                  ok = true;
+                }
+              }
             }
             for (int round = 0; round < 2 && !ok; ++round) {
               if (!project(P, ws, alpha, ftb, trial, es_t, ws_t)) break;
@@ -1228,7 +1250,7 @@ class Solver {
   // along the wall gradient back to the predicted value (1-D Newton, at most 4 wall evaluations).
   // Lengths stay exact; joints not in violation keep their trial position unless a predecessor
   // moved.
-  void follow_wall(const std::vector<Vec3>& T, double alpha, std::vector<Vec3>& out) const {
+  void follow_wall(const std::vector<Vec3>& T, double alpha, std::vector<Vec3>& out, const WallState* now = nullptr) const {
     const int n = pb_.n, f = pb_.f;
     out = T;
     for (int b = 0; b < n; ++b) {
@@ -1251,6 +1273,22 @@ class Solver {
         u = (out[j] - (v - target) * gt / g2 - out[j - 1]).normalized();
         out[j] = out[j - 1] + pb_.l * u;
       }
+      // A segment peak to pull back (seg_fix_): to half the iterate's own slack.
+      if (now != nullptr && std::isfinite(seg_fix_[b])) {
+        const double sp = std::max(seg_fix_[b], 0.05);
+        const double slack_now = seg_bound_[b] - (now->seg_max[b] + pb_.r);
+        const double target_s = seg_bound_[b] - 0.5 * std::max(slack_now, 0.0);
+        for (int it = 0; it < 4; ++it) {
+          Vec3 g;
+          const double v = wall_.evaluate(out[j - 1] + sp * pb_.l * u, &g, b) + pb_.r;
+          if (!(v > target_s)) break;
+          const Vec3 gt = g - g.dot(u) * u;
+          const double g2 = gt.squaredNorm();
+          if (!(g2 > 1e-6)) break;
+          u = (u - (v - target_s) * gt / (g2 * sp * pb_.l)).normalized();
+          out[j] = out[j - 1] + pb_.l * u;
+        }
+      }
     }
   }
 
@@ -1267,6 +1305,7 @@ class Solver {
   const Problem& pb_;
   NearWall wall_;
   std::vector<WallNeighbourhood> hoods_;  // per free segment, for wall_
+  std::vector<double> seg_fix_;  // per free segment: parameter of a peak follow_wall pulls back (NaN: none)
   const RelaxOptions& o_;
   int max_iter_;
   double step_tol_;

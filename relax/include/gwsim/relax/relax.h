@@ -71,7 +71,10 @@
 // leaves the lumen at second order) is first corrected locally: joint by joint from the fixed
 // end, a joint whose wall value is worse than the linear model predicted is moved on the sphere
 // of radius l around its predecessor along the wall gradient back to the predicted value (no
-// factorisation; lengths stay exact). Only when that trial is still inadmissible is it projected
+// factorisation; lengths stay exact); when a segment's interior maximum is what still reaches past
+// its bound (a crease the step slid over), that pass runs once more, also turning each such
+// segment about its first joint until the peak is back at half the iterate's slack. Only when
+// that trial is still inadmissible is it projected
 // back once or twice (one Newton step on the violated constraints linearised at the trial point,
 // weighted far above the model, refactorised) before the step is halved. Converged when mu is at
 // its floor and the undamped Newton step moves no joint more than the step tolerance, or would
