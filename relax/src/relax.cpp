@@ -413,6 +413,7 @@ struct Con {
 // more often; 0.75 to 1.5 measured the same on the bench).
 constexpr double kHoodRadius = 1.0;  // segment lengths
 constexpr std::size_t kStallSteps = 20;
+constexpr int kRestoreSteps = 100;
 
 class Solver {
  public:
@@ -513,9 +514,11 @@ class Solver {
         }
       } else if (!feasible && merit_history.size() > 8) {
         // Restoring an infeasible start that no longer makes progress (a wire pushed through the
-        // wall cannot always be pulled back by penalties): give up rather than crawl.
+        // wall cannot always be pulled back by penalties): give up rather than crawl. Restorations
+        // that succeed take a few iterations; one still infeasible after kRestoreSteps is jammed
+        // (a tip pressed into the wall where every way back costs more than the penalty gains).
         const double drop = merit_history[merit_history.size() - 9] - merit_history.back();
-        if (drop <= 1e-6 * std::abs(merit_history.back())) {
+        if (drop <= 1e-6 * std::abs(merit_history.back()) || iterations >= kRestoreSteps) {
           status = RelaxStatus::LineSearchFailed;
           break;
         }
