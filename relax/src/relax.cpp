@@ -611,16 +611,18 @@ class Solver {
             // linear model meant) before giving up the step length. First the local correction
             // (no factorisation): the joints that lost more slack than predicted are moved back
             // along the wall; only when that is not enough, the projection (refactorised).
-            bool ok = false;
-            follow_wall(trial, alpha, local_);
-            exact_energy(pb_, local_, true, es_l_);
-            eval_walls(pb_, wall_, local_, ws_l_, &frozen_s2_);
-            if (admissible(es_l_, ws_l_)) {
+            auto local_correction = [&](const WallState* now) {
+              follow_wall(trial, alpha, local_, now);
+              exact_energy(pb_, local_, true, es_l_);
+              eval_walls(pb_, wall_, local_, ws_l_, &frozen_s2_);
+              if (!admissible(es_l_, ws_l_)) return false;
               trial.swap(local_);
               std::swap(es_t, es_l_);
               std::swap(ws_t, ws_l_);
-              ok = true;
-            } else {
+              return true;
+            };
+            bool ok = local_correction(nullptr);
+            if (!ok) {
               // Segments whose interior now reaches past its bound (a crease the straight step
               // slid over): the local correction once more, with those peaks pulled back too, at
               // the cost of one more wall evaluation instead of a projection's factorisation.
@@ -631,17 +633,7 @@ class Solver {
                   seg_fix_[b] = ws_l_.seg_s[b];
                   any = true;
                 }
-              if (any) {
-                follow_wall(trial, alpha, local_, &ws);
-                exact_energy(pb_, local_, true, es_l_);
-                eval_walls(pb_, wall_, local_, ws_l_, &frozen_s2_);
-                if (admissible(es_l_, ws_l_)) {
-                  trial.swap(local_);
-                  std::swap(es_t, es_l_);
-                  std::swap(ws_t, ws_l_);
-                  ok = true;
-                }
-              }
+              if (any) ok = local_correction(&ws);
             }
             for (int round = 0; round < 2 && !ok; ++round) {
               if (!project(P, ws, alpha, ftb, trial, es_t, ws_t)) break;
