@@ -499,26 +499,26 @@ class Solver {
       // A barrier problem whose last 20 steps together lowered its merit by less than mu is
       // solved as far as its steps can tell: contacts sliding over the creases of a faceted wall
       // keep the optimality error from ever reaching 10 mu (hundreds of tiny steps otherwise).
-      if (feasible && mu_ > mu_min && merit_history.size() > kStallSteps &&
-          merit_history[merit_history.size() - 1 - kStallSteps] - merit_history.back() <= mu_)
-        decrease_mu();
+      // What the last `steps` accepted steps at this mu lowered the merit by (+inf with fewer).
+      auto merit_drop = [&](std::size_t steps) {
+        return merit_history.size() > steps ? merit_history[merit_history.size() - 1 - steps] - merit_history.back()
+                                            : std::numeric_limits<double>::infinity();
+      };
+      if (feasible && mu_ > mu_min && merit_drop(kStallSteps) <= mu_) decrease_mu();
       // Stagnation at the floor: the last 5 accepted steps together lowered the energy by less than
       // a tenth of the energy tolerance. Contacts that slide over creases of the wall keep the
       // optimality error and the damped steps from ever becoming small, although nothing changes
       // any more.
-      if (feasible && mu_ <= mu_min && merit_history.size() > 5) {
-        const double drop = merit_history[merit_history.size() - 6] - merit_history.back();
-        if (drop <= 0.1 * energy_tol_ * es.total()) {
-          status = RelaxStatus::Converged;
-          break;
-        }
-      } else if (!feasible && merit_history.size() > 8) {
+      if (feasible && mu_ <= mu_min && merit_drop(5) <= 0.1 * energy_tol_ * es.total()) {
+        status = RelaxStatus::Converged;
+        break;
+      }
+      if (!feasible && merit_history.size() > 8) {
         // Restoring an infeasible start that no longer makes progress (a wire pushed through the
         // wall cannot always be pulled back by penalties): give up rather than crawl. Restorations
         // that succeed take a few iterations; one still infeasible after kRestoreSteps is jammed
         // (a tip pressed into the wall where every way back costs more than the penalty gains).
-        const double drop = merit_history[merit_history.size() - 9] - merit_history.back();
-        if (drop <= 1e-6 * std::abs(merit_history.back()) || iterations >= kRestoreSteps) {
+        if (merit_drop(8) <= 1e-6 * std::abs(merit_history.back()) || iterations >= kRestoreSteps) {
           status = RelaxStatus::LineSearchFailed;
           break;
         }
@@ -611,8 +611,8 @@ class Solver {
             // linear model meant) before giving up the step length. First the local correction
             // (no factorisation): the joints that lost more slack than predicted are moved back
             // along the wall; only when that is not enough, the projection (refactorised).
-            auto local_correction = [&](const WallState* now) {
-              follow_wall(trial, alpha, local_, now);
+            auto local_correction = [&](const WallState* failed) {
+              follow_wall(trial, alpha, local_, failed != nullptr ? &ws : nullptr, failed);
               exact_energy(pb_, local_, true, es_l_);
               eval_walls(pb_, wall_, local_, ws_l_, &frozen_s2_);
               if (!admissible(es_l_, ws_l_)) return false;
@@ -626,14 +626,9 @@ class Solver {
               // Segments whose interior now reaches past its bound (a crease the straight step
               // slid over): the local correction once more, with those peaks pulled back too, at
               // the cost of one more wall evaluation instead of a projection's factorisation.
-              seg_fix_.assign(pb_.n, std::numeric_limits<double>::quiet_NaN());
               bool any = false;
-              for (int b = 0; b < pb_.n; ++b)
-                if (seg_ok_[b] && ws_l_.seg_interior[b] && !(ws_l_.seg_max[b] + pb_.r < seg_bound_[b])) {
-                  seg_fix_[b] = ws_l_.seg_s[b];
-                  any = true;
-                }
-              if (any) ok = local_correction(&ws);
+              for (int b = 0; b < pb_.n && !any; ++b) any = peak_past_bound(ws_l_, b);
+              if (any) ok = local_correction(&ws_l_);
             }
             for (int round = 0; round < 2 && !ok; ++round) {
               if (!project(P, ws, alpha, ftb, trial, es_t, ws_t)) break;
@@ -1245,7 +1240,17 @@ class Solver {
   // along the wall gradient back to the predicted value (1-D Newton, at most 4 wall evaluations).
   // Lengths stay exact; joints not in violation keep their trial position unless a predecessor
   // moved.
-  void follow_wall(const std::vector<Vec3>& T, double alpha, std::vector<Vec3>& out, const WallState* now = nullptr) const {
+  // A segment of `w` whose interior maximum reaches past its bound (the local correction of
+  // joints cannot see it).
+  bool peak_past_bound(const WallState& w, int b) const {
+    return seg_ok_[b] && w.seg_interior[b] && !(w.seg_max[b] + pb_.r < seg_bound_[b]);
+  }
+
+  // With `now` (the iterate's walls) and `failed` (a corrected trial that was still
+  // inadmissible): each segment whose peak was past its bound in `failed` is also turned until
+  // the point at that peak's parameter is back at half the iterate's slack.
+  void follow_wall(const std::vector<Vec3>& T, double alpha, std::vector<Vec3>& out, const WallState* now = nullptr,
+                   const WallState* failed = nullptr) const {
     const int n = pb_.n, f = pb_.f;
     out = T;
     for (int b = 0; b < n; ++b) {
@@ -1254,35 +1259,28 @@ class Solver {
       if (!(e.norm() > 1e-12 * pb_.l)) e = out[j - 1] - out[j - 2];
       Vec3 u = e.normalized();
       out[j] = out[j - 1] + pb_.l * u;
-      const Con& c = cons_[kW][b];
-      if (!c.present || c.penalty) continue;
-      const double s = c.slack();
-      const double target = c.bound - std::max(s - alpha * lin_change(c, b), (1 - ftb_) * s);
-      for (int it = 0; it < 4; ++it) {
-        Vec3 g;
-        const double v = wall_.evaluate(out[j], &g, b) + pb_.r;
-        if (!(v > target)) break;
-        const Vec3 gt = g - g.dot(u) * u;  // along the sphere of radius l around the predecessor
-        const double g2 = gt.squaredNorm();
-        if (!(g2 > 1e-6)) break;
-        u = (out[j] - (v - target) * gt / g2 - out[j - 1]).normalized();
-        out[j] = out[j - 1] + pb_.l * u;
-      }
-      // A segment peak to pull back (seg_fix_): to half the iterate's own slack.
-      if (now != nullptr && std::isfinite(seg_fix_[b])) {
-        const double sp = std::max(seg_fix_[b], 0.05);
-        const double slack_now = seg_bound_[b] - (now->seg_max[b] + pb_.r);
-        const double target_s = seg_bound_[b] - 0.5 * std::max(slack_now, 0.0);
+      // The point at parameter sp of the segment moved on the sphere of radius l around the
+      // predecessor, along the wall gradient, until its wall value is at most `target`.
+      auto pull_back = [&](double sp, double target) {
         for (int it = 0; it < 4; ++it) {
           Vec3 g;
-          const double v = wall_.evaluate(out[j - 1] + sp * pb_.l * u, &g, b) + pb_.r;
-          if (!(v > target_s)) break;
+          const Vec3 q = out[j - 1] + sp * pb_.l * u;
+          const double v = wall_.evaluate(q, &g, b) + pb_.r;
+          if (!(v > target)) break;
           const Vec3 gt = g - g.dot(u) * u;
           const double g2 = gt.squaredNorm();
           if (!(g2 > 1e-6)) break;
-          u = (u - (v - target_s) * gt / (g2 * sp * pb_.l)).normalized();
+          u = (q - (v - target) * gt / g2 - out[j - 1]).normalized();
           out[j] = out[j - 1] + pb_.l * u;
         }
+      };
+      const Con& c = cons_[kW][b];
+      if (!c.present || c.penalty) continue;
+      const double s = c.slack();
+      pull_back(1.0, c.bound - std::max(s - alpha * lin_change(c, b), (1 - ftb_) * s));
+      if (now != nullptr && failed != nullptr && peak_past_bound(*failed, b)) {
+        const double slack_now = seg_bound_[b] - (now->seg_max[b] + pb_.r);
+        pull_back(std::max(failed->seg_s[b], 0.05), seg_bound_[b] - 0.5 * std::max(slack_now, 0.0));
       }
     }
   }
@@ -1300,7 +1298,6 @@ class Solver {
   const Problem& pb_;
   NearWall wall_;
   std::vector<WallNeighbourhood> hoods_;  // per free segment, for wall_
-  std::vector<double> seg_fix_;  // per free segment: parameter of a peak follow_wall pulls back (NaN: none)
   const RelaxOptions& o_;
   int max_iter_;
   double step_tol_;
