@@ -23,9 +23,8 @@ void write_file_atomically(const fs::path& path, const std::function<void(std::o
   fs::create_directories(parent, ec);
   if (ec) throw IoError(parent.string(), "cannot create folder: " + ec.message());
   static std::atomic<unsigned> counter{0};
-  std::string name = path.filename().string();  // appended to, not "." + string: GCC 12 -Wrestrict false alarm
-  name.insert(name.begin(), '.');
-  name += ".tmp-" + std::to_string(::getpid()) + "-" + std::to_string(counter++);
+  std::string name = ".";  // built by appending: "." + string draws a false GCC 12 -Wrestrict alarm
+  name += path.filename().string() + ".tmp-" + std::to_string(::getpid()) + "-" + std::to_string(counter++);
   const fs::path tmp = parent / name;
   try {
     {
