@@ -1,4 +1,4 @@
-// CGAL part of centerline_from_surface: hole filling and the mean-curvature-flow skeleton.
+// CGAL part of centerline_from_surface: hole filling (the skeleton is in skeleton_mcf_cgal.cpp).
 
 #include "cgal_surface_mesh.h"
 #include "geometry_internal.h"
@@ -6,9 +6,7 @@
 #include <gwsim/core/error.h>
 
 #include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
-#include <CGAL/Mean_curvature_flow_skeletonization.h>
 #include <CGAL/Polygon_mesh_processing/triangulate_hole.h>
-#include <CGAL/Random.h>
 #include <CGAL/Surface_mesh.h>
 
 #include <unordered_set>
@@ -53,31 +51,6 @@ TriangleMesh close_holes(const TriangleMesh& mesh, std::size_t max_hole_edges, s
   }
   if (holes_filled) *holes_filled = holes.size();
   return from_surface_mesh(sm);
-}
-
-RawSkeleton mcf_skeleton(const TriangleMesh& closed_mesh, const McfParams& params) {
-  using Skeletonization = CGAL::Mean_curvature_flow_skeletonization<SurfaceMesh>;
-  SurfaceMesh sm = to_surface_mesh(closed_mesh, "surface");
-  // The skeletonisation draws from CGAL's global generator (spatial sorting): reseed it so the
-  // result does not depend on what ran before in the process.
-  CGAL::get_default_random() = CGAL::Random(1);
-  Skeletonization mcs(sm);
-  mcs.set_quality_speed_tradeoff(params.quality_speed_tradeoff);
-  mcs.set_medially_centered_speed_tradeoff(params.medially_centered_speed_tradeoff);
-  if (params.min_edge_length_mm > 0) mcs.set_min_edge_length(params.min_edge_length_mm);
-  if (params.max_iterations > 0) mcs.set_max_iterations(static_cast<std::size_t>(params.max_iterations));
-  mcs.set_is_medially_centered(true);
-  Skeletonization::Skeleton skeleton;
-  mcs(skeleton);
-
-  RawSkeleton out;
-  for (auto v : CGAL::make_range(vertices(skeleton))) {
-    const Point& p = skeleton[v].point;
-    out.points.emplace_back(p.x(), p.y(), p.z());
-  }
-  for (auto e : CGAL::make_range(edges(skeleton)))
-    out.edges.push_back({static_cast<int>(source(e, skeleton)), static_cast<int>(target(e, skeleton))});
-  return out;
 }
 
 }  // namespace gwsim::geometry::detail

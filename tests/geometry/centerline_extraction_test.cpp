@@ -14,6 +14,8 @@
 #include <algorithm>
 #include <cmath>
 #include <iostream>
+#include <memory>
+#include <vector>
 
 namespace gwsim::geometry {
 namespace {
@@ -119,6 +121,28 @@ TEST(CenterlineFromSurface, YBifurcationHasOneBifurcationAndThreeEnds) {
   // of the union of tubes sits a little downstream, where the daughters separate.
   const auto& bif = c.nodes[c.bifurcation_nodes().front()].position_mm;
   EXPECT_LT((bif - Eigen::Vector3d(0, 0, 15)).norm(), 2 * 3.5);
+}
+
+// CGAL's skeletonisation orders its edge collapses by handle address; the same surface must give
+// the same centerline whatever the process allocated and freed before (it did not: a case in
+// `gwsim reproduce` changed with the cases run before it).
+TEST(CenterlineFromSurface, DoesNotDependOnTheHeapsHistory) {
+  const TriangleMesh surface = surface_of(segmentation::y_bifurcation(12.0, 12.0, 0.5, 3.0, 2.5));
+  const Centerline first = centerline_from_surface(surface);
+  // Leave the heap fragmented: many blocks of the skeleton items' sizes, every other one freed.
+  std::vector<std::unique_ptr<char[]>> kept;
+  for (int i = 0; i < 40000; ++i) {
+    auto block = std::make_unique<char[]>(std::size_t(16 + (i * 7919) % 240));
+    if (i % 2) kept.push_back(std::move(block));
+  }
+  const Centerline second = centerline_from_surface(surface);
+  ASSERT_EQ(first.nodes.size(), second.nodes.size());
+  ASSERT_EQ(first.branches.size(), second.branches.size());
+  for (std::size_t i = 0; i < first.nodes.size(); ++i) {
+    ASSERT_EQ(first.nodes[i].position_mm, second.nodes[i].position_mm) << "node " << i;
+    ASSERT_EQ(first.nodes[i].radius_mm, second.nodes[i].radius_mm) << "node " << i;
+  }
+  for (std::size_t b = 0; b < first.branches.size(); ++b) EXPECT_EQ(first.branches[b].nodes, second.branches[b].nodes);
 }
 
 // Disabled: the end radius lands at 2.68-2.70 mm against 3.0 +- 0.3 depending on the build (the
