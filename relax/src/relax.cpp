@@ -205,7 +205,10 @@ struct NearWall {
     if (h.radius_mm == hood_radius_mm && h.covers(p0) && h.covers(p1)) return;
     wall.gather(0.5 * (p0 + p1), hood_radius_mm, h);
   }
-  Mat3 hessian(const Vec3& p) const { return wall.hessian(p); }
+  Mat3 hessian(const Vec3& p, int segment) const {
+    if (hoods == nullptr || segment < 0) return wall.hessian(p);
+    return wall.hessian_in((*hoods)[segment], p);
+  }
 };
 
 // Largest wall values along p0-p1 strictly inside the segment: the parabola through s = 0, 1/2, 1
@@ -901,11 +904,12 @@ class Solver {
       const double z_min = 1e-6 * h_scale_ * pb_.l;
       Con& cw = cons_[kW][b];
       cw.has_hess = !cw.penalty && cw.z > z_min;
-      if (cw.has_hess) cw.hess = psd(wall_.hessian(P[j]));
+      // The joint's queries went through the hood of the segment it starts (the last, of the one it ends).
+      if (cw.has_hess) cw.hess = psd(wall_.hessian(P[j], std::min(b + 1, n - 1)));
       for (int k : {kS, kS2, kS3}) {
         Con& cs = cons_[k][b];
         cs.has_hess = cs.present && !cs.penalty && cs.z > z_min;
-        if (cs.has_hess) cs.hess = psd(wall_.hessian((1 - cs.s_param) * P[j - 1] + cs.s_param * P[j]));
+        if (cs.has_hess) cs.hess = psd(wall_.hessian((1 - cs.s_param) * P[j - 1] + cs.s_param * P[j], b));
       }
     }
   }

@@ -59,6 +59,10 @@ double WallDistance::evaluate_near_wall_in(const WallNeighbourhood& /*hood*/, co
   return evaluate_near_wall(p, gradient, depth_mm);
 }
 
+Eigen::Matrix3d WallDistance::hessian_in(const WallNeighbourhood& /*hood*/, const Eigen::Vector3d& p) const {
+  return hessian(p);
+}
+
 CallableWallDistance CallableWallDistance::from_value(Value value, double gradient_step_mm) {
   if (!value) throw InvalidInputError("wall distance", "empty callable");
   if (!(std::isfinite(gradient_step_mm) && gradient_step_mm > 0))
@@ -134,8 +138,11 @@ struct MeshWallDistance::Impl {
   MeshSign sign;
   double h = 1, inv_h = 1, half_diagonal = 0.5;
   static constexpr int kMaxCandidates = 2048;
+  // With a copy of its face's plane: a query reads its cell's list in order, not the faces at random.
   struct Candidate {
-    float key;  // distance from the cell centre, rounded down
+    Eigen::Vector3d normal;  // face_normals[face]
+    double offset;           // face_offsets[face]
+    float key;               // distance from the cell centre, rounded down
     int face;
   };
   struct Cell {
@@ -293,7 +300,7 @@ struct MeshWallDistance::Impl {
     for (const auto& [d, f] : gathered) {
       float key = static_cast<float>(d);
       if (static_cast<double>(key) > d) key = std::nextafter(key, -std::numeric_limits<float>::infinity());
-      candidates.push_back({key, f});
+      candidates.push_back({face_normals[static_cast<std::size_t>(f)], face_offsets[static_cast<std::size_t>(f)], key, f});
     }
   }
 
@@ -314,9 +321,8 @@ struct MeshWallDistance::Impl {
       const Candidate& c = candidates[static_cast<std::size_t>(k)];
       if (static_cast<double>(c.key) - t > best) break;  // farther than best from p
       // The distance to the face's plane bounds the distance to the face from below.
-      const std::size_t fi = static_cast<std::size_t>(c.face);
-      if (std::abs(face_normals[fi].dot(p) - face_offsets[fi]) > best * (1 + 1e-12) + 1e-12) continue;
-      const auto& tri = faces[fi];
+      if (std::abs(c.normal.dot(p) - c.offset) > best * (1 + 1e-12) + 1e-12) continue;
+      const auto& tri = faces[static_cast<std::size_t>(c.face)];
       const Eigen::Vector3d q = closest_on_triangle(p, vertices[tri[0]], vertices[tri[1]], vertices[tri[2]]);
       const double d2 = (p - q).squaredNorm();
       if (d2 < best2 || (d2 == best2 && c.face < face)) best2 = d2, best = std::sqrt(d2), point = q, face = c.face;
@@ -513,6 +519,8 @@ struct CenterlineWallDistance::Impl {
   }
 
   void nearest(const Eigen::Vector3d& p, Near& out) const { finish(p, nearest_segment(p), out); }
+  Best nearest_in(const WallNeighbourhood& hood, const Eigen::Vector3d& p) const;
+  static Eigen::Matrix3d hessian_of(const Near& n);
 
   static double value_of(const Near& n, Eigen::Vector3d* gradient) {
     // The radius term: the interpolated radius varies with the nearest axis point's parameter
@@ -655,29 +663,48 @@ void CenterlineWallDistance::gather(const Eigen::Vector3d& c, double radius_mm, 
   for (const auto& [f, i] : kept) hood.items.push_back(i), hood.keys_mm.push_back(f);
 }
 
+// The hood's candidates in order of their value at its centre: a query at distance t from it stops
+// at the first whose value there, less L_max t, exceeds the best found (same answer as the global
+// search; the caller checks that the hood covers p).
+CenterlineWallDistance::Impl::Best CenterlineWallDistance::Impl::nearest_in(const WallNeighbourhood& hood,
+                                                                            const Eigen::Vector3d& p) const {
+  Best best;
+  const double reach = lipschitz_max * (p - hood.centre_mm).norm() * (1 + 1e-9) + 1e-9;
+  for (std::size_t k = 0; k < hood.items.size(); ++k) {
+    if (hood.keys_mm[k] - reach > best.value) break;
+    best.consider(segments[hood.items[k]], hood.items[k], p);
+  }
+  return best;
+}
+
 double CenterlineWallDistance::evaluate_near_wall_in(const WallNeighbourhood& hood, const Eigen::Vector3d& p,
                                                      Eigen::Vector3d* gradient, double depth_mm) const {
   if (!hood.covers(p)) return evaluate_near_wall(p, gradient, depth_mm);
-  Impl::Best best;
-  const double reach = impl_->lipschitz_max * (p - hood.centre_mm).norm() * (1 + 1e-9) + 1e-9;
-  for (std::size_t k = 0; k < hood.items.size(); ++k) {
-    if (hood.keys_mm[k] - reach > best.value) break;
-    best.consider(impl_->segments[hood.items[k]], hood.items[k], p);
-  }
   Impl::Near n;
-  impl_->finish(p, best, n);
+  impl_->finish(p, impl_->nearest_in(hood, p), n);
   return clamp_to_depth(Impl::value_of(n, gradient), gradient, depth_mm);
+}
+
+// Distance to a line (nearest point inside a segment) or to a point (a node).
+Eigen::Matrix3d CenterlineWallDistance::Impl::hessian_of(const Near& n) {
+  if (n.dist < 1e-9) return Eigen::Matrix3d::Zero();
+  const Eigen::Vector3d g = n.diff / n.dist;
+  Eigen::Matrix3d H = Eigen::Matrix3d::Identity() - g * g.transpose();
+  if (n.interior) H -= n.axis * n.axis.transpose();
+  return H / n.dist;
 }
 
 Eigen::Matrix3d CenterlineWallDistance::hessian(const Eigen::Vector3d& p) const {
   Impl::Near n;
   impl_->nearest(p, n);
-  if (n.dist < 1e-9) return Eigen::Matrix3d::Zero();
-  // Distance to a line (nearest point inside a segment) or to a point (a node).
-  const Eigen::Vector3d g = n.diff / n.dist;
-  Eigen::Matrix3d H = Eigen::Matrix3d::Identity() - g * g.transpose();
-  if (n.interior) H -= n.axis * n.axis.transpose();
-  return H / n.dist;
+  return Impl::hessian_of(n);
+}
+
+Eigen::Matrix3d CenterlineWallDistance::hessian_in(const WallNeighbourhood& hood, const Eigen::Vector3d& p) const {
+  if (!hood.covers(p)) return hessian(p);
+  Impl::Near n;
+  impl_->finish(p, impl_->nearest_in(hood, p), n);
+  return Impl::hessian_of(n);
 }
 
 }  // namespace gwsim::relax

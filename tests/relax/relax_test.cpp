@@ -276,8 +276,8 @@ TEST(Relax, CenterlineWallDistanceIsTheTubeUnionAcrossAFork) {
 }
 
 TEST(Relax, CenterlineNeighbourhoodAnswersAsTheWholeTube) {
-  // Queries through a neighbourhood must give the global search's value and gradient bit for
-  // bit anywhere in its ball (a fork, a taper, balls of several sizes, near and far from the
+  // Queries through a neighbourhood must give the global search's value, gradient and Hessian bit
+  // for bit anywhere in its ball (a fork, a taper, balls of several sizes, near and far from the
   // wall), and the global answer outside it; a WallDistance without its own keeps none.
   segmentation::TubeBranch taper;
   for (int i = 0; i <= 30; ++i) {
@@ -311,6 +311,7 @@ TEST(Relax, CenterlineNeighbourhoodAnswersAsTheWholeTube) {
         const double d_all = wall.evaluate_near_wall(p, &g_all, depth);
         ASSERT_EQ(d_hood, d_all) << p.transpose() << " in ball " << centre.transpose() << " r " << radius;
         ASSERT_EQ(g_hood, g_all) << p.transpose();
+        ASSERT_EQ(wall.hessian_in(hood, p), wall.hessian(p)) << p.transpose();
       }
     }
   }

@@ -99,7 +99,8 @@
 // theta_max: a slack of rounding size would give the barrier a weight that swamps the
 // factorisation, and no step would be admissible).
 //
-// Wall queries go through one WallNeighbourhood per free segment (WallDistance::gather), re-centred
+// Wall queries (values, gradients and the contact Hessians) go through one WallNeighbourhood per
+// free segment (WallDistance::gather), re-centred
 // on the segment's midpoint when it no longer covers both ends: a centerline tube then scans the
 // few capsules that can be nearest there instead of its global grid (same answers, bit for bit).
 //
@@ -161,6 +162,9 @@ class WallDistance {
   /// contact forces in the Newton model. Default: central differences of the gradient with a
   /// 1e-4 mm step; override when a closed form is at hand.
   virtual Eigen::Matrix3d hessian(const Eigen::Vector3d& p_mm) const;
+  /// hessian(), answered from `hood` when it covers `p_mm` (the same matrix, bit for bit).
+  /// Default: hessian().
+  virtual Eigen::Matrix3d hessian_in(const WallNeighbourhood& hood, const Eigen::Vector3d& p_mm) const;
 };
 
 /// A WallDistance from a callable (e.g. segmentation::TubeModel::signed_distance in tests).
@@ -237,6 +241,7 @@ class CenterlineWallDistance final : public WallDistance {
                                double depth_mm) const override;
   /// Closed form: (I - g g^T - a a^T) / |p - c| near a segment (axis a), without a a^T near a node.
   Eigen::Matrix3d hessian(const Eigen::Vector3d& p_mm) const override;
+  Eigen::Matrix3d hessian_in(const WallNeighbourhood& hood, const Eigen::Vector3d& p_mm) const override;
 
  private:
   struct Impl;
