@@ -52,11 +52,14 @@ void add_reproduce_command(CLI::App& app, CommandSlot& slot) {
       staged.commit();
       for (const auto& c : summary["cases"]) {
         const auto& f = c["findings"];
+        const int stationary = f["bent_but_already_stationary"].get<int>();
+        const std::string apart =
+            stationary > 0 ? " (" + std::to_string(stationary) + " bent starts already stationary, left as they were)" : "";
         std::printf("reproduce: %s (%s): %zu configurations; energy after <= before everywhere: %s; strictly lower "
-                    "where bent: %s; behaviour depends on theta_max and l: %s\n",
+                    "where bent: %s%s; behaviour depends on theta_max and l: %s\n",
                     c["case"].get<std::string>().c_str(), c["table"].get<std::string>().c_str(), c["configs"].size(),
                     f["energy_after_le_before_everywhere"].get<bool>() ? "yes" : "NO",
-                    f["energy_strictly_lower_where_bent"].get<bool>() ? "yes" : "NO",
+                    f["energy_strictly_lower_where_bent"].get<bool>() ? "yes" : "NO", apart.c_str(),
                     f["behaviour_depends_on_theta_max_and_l"].get<bool>() ? "yes" : "NO");
       }
       for (const auto& s : summary["skipped"]) std::printf("reproduce: %s\n", s["reason"].get<std::string>().c_str());

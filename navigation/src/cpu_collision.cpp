@@ -3,6 +3,7 @@
 #include "cpu_collision.h"
 
 #include <gwsim/core/error.h>
+#include <gwsim/core/mesh.h>
 
 #include <Eigen/Geometry>
 
@@ -77,13 +78,19 @@ CylinderQuery CylinderQuery::make(const SegmentVolume& seg) {
   const Eigen::Vector3d a = std::abs(q.u.x()) < 0.9 ? Eigen::Vector3d::UnitX() : Eigen::Vector3d::UnitY();
   q.w1 = (a - a.dot(q.u) * q.u).normalized();
   q.w2 = q.u.cross(q.w1);
+  q.ball = seg.rounded_end;
   for (int k = 0; k < 3; ++k) {
     // Cap disks extend r*sqrt(1-u_k^2) along axis k beyond the end points.
     const double ext = q.r * std::sqrt(std::max(0.0, 1.0 - q.u[k] * q.u[k]));
-    q.lo[k] = down(std::min(q.s[k], q.e[k]) - ext);
-    q.hi[k] = up(std::max(q.s[k], q.e[k]) + ext);
+    q.lo[k] = down(std::min({q.s[k] - ext, q.e[k] - (q.ball ? q.r : ext)}));
+    q.hi[k] = up(std::max({q.s[k] + ext, q.e[k] + (q.ball ? q.r : ext)}));
   }
   return q;
+}
+
+bool end_ball_hits(const CylinderQuery& q, const double* tri) {
+  const Eigen::Vector3d a(tri[0], tri[1], tri[2]), b(tri[3], tri[4], tri[5]), c(tri[6], tri[7], tri[8]);
+  return (closest_point_on_triangle(q.e, a, b, c) - q.e).squaredNorm() < q.r * q.r;
 }
 
 double axis_distance(const CylinderQuery& q, const double* tri) {
@@ -231,7 +238,8 @@ inline bool TriangleBvh::triangle_hits(const CylinderQuery& q, std::int32_t t) c
   const double dx = cx - h * q.u.x(), dy = cy - h * q.u.y(), dz = cz - h * q.u.z();
   const double rr = q.r + sp[3];
   if (dx * dx + dy * dy + dz * dz > rr * rr) return false;
-  return axis_distance(q, &tri_[9 * static_cast<std::size_t>(t)]) < q.r;
+  const double* tri = &tri_[9 * static_cast<std::size_t>(t)];
+  return axis_distance(q, tri) < q.r || (q.ball && end_ball_hits(q, tri));
 }
 
 bool TriangleBvh::leaf_hits(const CylinderQuery& q, std::int32_t first, std::int32_t count) const {
@@ -315,7 +323,7 @@ bool collides_brute_force(const TriangleMesh& mesh, const SegmentVolume& segment
     const auto& b = mesh.vertices.at(f[1]);
     const auto& c = mesh.vertices.at(f[2]);
     const double tri[9] = {a.x(), a.y(), a.z(), b.x(), b.y(), b.z(), c.x(), c.y(), c.z()};
-    if (detail::axis_distance(q, tri) < segment.radius_mm) return true;
+    if (detail::axis_distance(q, tri) < segment.radius_mm || (q.ball && detail::end_ball_hits(q, tri))) return true;
   }
   return false;
 }

@@ -17,14 +17,17 @@ namespace gwsim::navigation::detail {
 struct CylinderQuery {
   Eigen::Vector3d s, e, u;  // start, end, unit axis
   double len = 0, r = 0;
+  bool ball = false;        // the ball of radius r about e belongs to the volume (rounded end)
   Eigen::Vector3d w1, w2;   // basis of the plane _|_ u
-  float lo[3], hi[3];       // conservative AABB of the cylinder
+  float lo[3], hi[3];       // conservative AABB of the volume
   /// Throws InvalidInputError for a zero-length / non-finite segment or radius <= 0.
   static CylinderQuery make(const SegmentVolume& seg);
 };
 
 /// Exact axis distance (see cylinder_axis_triangle_distance_mm); tri = 9 doubles a,b,c.
 double axis_distance(const CylinderQuery& q, const double* tri);
+/// Whether the triangle comes strictly within r of the end point (the rounded end's ball).
+bool end_ball_hits(const CylinderQuery& q, const double* tri);
 
 class TriangleBvh {
  public:

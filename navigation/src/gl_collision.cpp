@@ -415,11 +415,13 @@ class GlCollisionDetector final : public CollisionDetector {
     if (!(s.radius_mm > 0.0)) throw InvalidInputError("segment", "radius_mm must be positive");
     const Eigen::Vector3d axis = d / length;
     const Eigen::Vector3d e1 = any_perpendicular(axis), e2 = axis.cross(e1);
+    // A rounded end's ball lies within the prism prolonged by r.
+    const double reach = length + (s.rounded_end ? s.radius_mm : 0.0);
     // Conservative slack for float rounding (1e-5 mm at these magnitudes, taken 10x).
     const double slack = options_.conservative ? 1e-4 + 1e-6 * (s.start_mm - centre_).norm() : 0.0;
     const Eigen::Vector3d origin = s.start_mm - axis * slack - centre_;
     const double half_side = s.radius_mm + slack;
-    const Eigen::Vector3d ax = e1 / half_side, ay = e2 / half_side, az = axis / (length + 2 * slack);
+    const Eigen::Vector3d ax = e1 / half_side, ay = e2 / half_side, az = axis / (reach + 2 * slack);
     for (int k = 0; k < 3; ++k) {
       cam.origin[k] = static_cast<float>(origin[k]);
       cam.ax[k] = static_cast<float>(ax[k]);
@@ -430,7 +432,7 @@ class GlCollisionDetector final : public CollisionDetector {
     // The dilated polygon reaches `dilation` (NDC) beyond the prism side: cull with that too.
     const double lateral = half_side * (1.0 + dilation_) * 1.001;
     const Eigen::Vector3d spread = lateral * (e1.cwiseAbs() + e2.cwiseAbs());
-    const Eigen::Vector3d a = origin, b = origin + axis * (length + 2 * slack);
+    const Eigen::Vector3d a = origin, b = origin + axis * (reach + 2 * slack);
     box = Box3f{};
     box.add((a.cwiseMin(b) - spread).cast<float>());
     box.add((a.cwiseMax(b) + spread).cast<float>());

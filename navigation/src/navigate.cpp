@@ -122,6 +122,7 @@ struct Navigator::Impl {
     }
   }
 
+  bool rounded_end(const Guidewire& w, int i) const { return opt.rounded_tip && i == w.segment_count() - 1; }
   // Part of segment i past P0, or false when it lies wholly in the sheath.
   bool segment_volume(const Guidewire& w, const std::vector<Eigen::Vector3d>& pos, int i, SegmentVolume& out) const {
     const double s0 = joint_arclength_mm(w, i), s1 = joint_arclength_mm(w, i + 1);
@@ -129,6 +130,7 @@ struct Navigator::Impl {
     out.start_mm = s0 >= 0 ? pos[i] : w.insertion_point_mm;
     out.end_mm = pos[i + 1];
     out.radius_mm = w.properties.radius_mm;
+    out.rounded_end = rounded_end(w, i);
     return (out.end_mm - out.start_mm).norm() > 1e-9;
   }
   bool exact_collides(const Guidewire& w, const std::vector<Eigen::Vector3d>& pos, int i) const {
@@ -232,7 +234,8 @@ struct Navigator::Impl {
     const SegmentFrame rest_frame = rotation_of(parent, rest) * parent;
     const Eigen::Vector3d guide = guide_direction(w, n);
 
-    bvh.gather_ball(c, std::sqrt(l * l + r * r) * (1 + 1e-9) + 1e-9, subset);
+    const bool ball = rounded_end(w, n);
+    bvh.gather_ball(c, (ball ? l + r : std::sqrt(l * l + r * r)) * (1 + 1e-9) + 1e-9, subset);
     out.subset = static_cast<int>(subset.size());
     const bool linear = subset.size() <= kMaxLinearSubset;
 
@@ -264,7 +267,7 @@ struct Navigator::Impl {
       });
       auto clear = [&](const Eigen::Vector3d& dir) {
         ++out.tested;
-        const auto q = detail::CylinderQuery::make({c, c + l * dir, r});
+        const auto q = detail::CylinderQuery::make({c, c + l * dir, r, ball});
         return !(linear ? bvh.collides_subset(q, subset) : bvh.collides(q));
       };
       for (std::size_t i = 0; i < ring.size(); ++i) {

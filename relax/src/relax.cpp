@@ -477,12 +477,13 @@ class Solver {
     start_feasible_ = all_ok();
     if (debug_ && !start_feasible_) {
       double worst[kKinds] = {};
+      int at[kKinds] = {};
       for (int k = 0; k < kKinds; ++k)
         for (int b = 0; b < pb_.n; ++b)
-          if (cons_[k][b].penalty) worst[k] = std::max(worst[k], value(k, b, es, ws));
+          if (cons_[k][b].penalty && value(k, b, es, ws) > worst[k]) worst[k] = value(k, b, es, ws), at[k] = b;
       double seg = 0;
       for (int b = 0; b < pb_.n; ++b) if (!seg_ok_[b]) seg = std::max(seg, ws.seg_max[b] + pb_.r);
-      std::fprintf(stderr, "infeasible start: W %.3g T %.3g S %.3g\n", worst[kW], worst[kT], seg);
+      std::fprintf(stderr, "infeasible start: W %.3g (block %d of %d) T %.3g S %.3g\n", worst[kW], at[kW], pb_.n, worst[kT], seg);
     }
     double best_energy = start_feasible_ ? es.total() : std::numeric_limits<double>::infinity();
     std::vector<double> z_plus(static_cast<std::size_t>(kKinds * n), 0.0);

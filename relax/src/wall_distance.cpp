@@ -95,29 +95,6 @@ double CallableWallDistance::evaluate(const Eigen::Vector3d& p, Eigen::Vector3d*
   return v;
 }
 
-// ---------------------------------------------------------------------------------------------
-// Closest point of triangle (a, b, c) to p (Ericson, Real-Time Collision Detection 5.1.5).
-Eigen::Vector3d closest_on_triangle(const Eigen::Vector3d& p, const Eigen::Vector3d& a, const Eigen::Vector3d& b,
-                                    const Eigen::Vector3d& c) {
-  const Eigen::Vector3d ab = b - a, ac = c - a, ap = p - a;
-  const double d1 = ab.dot(ap), d2 = ac.dot(ap);
-  if (d1 <= 0 && d2 <= 0) return a;
-  const Eigen::Vector3d bp = p - b;
-  const double d3 = ab.dot(bp), d4 = ac.dot(bp);
-  if (d3 >= 0 && d4 <= d3) return b;
-  const double vc = d1 * d4 - d3 * d2;
-  if (vc <= 0 && d1 >= 0 && d3 <= 0) return a + (d1 / (d1 - d3)) * ab;
-  const Eigen::Vector3d cp = p - c;
-  const double d5 = ab.dot(cp), d6 = ac.dot(cp);
-  if (d6 >= 0 && d5 <= d6) return c;
-  const double vb = d5 * d2 - d1 * d6;
-  if (vb <= 0 && d2 >= 0 && d6 <= 0) return a + (d2 / (d2 - d6)) * ac;
-  const double va = d3 * d6 - d5 * d4;
-  if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0) return b + ((d4 - d3) / ((d4 - d3) + (d5 - d6))) * (c - b);
-  const double denom = 1.0 / (va + vb + vc);
-  return a + ab * (vb * denom) + ac * (vc * denom);
-}
-
 // Closest-point queries through a lazily filled grid of candidate faces. For a cell of centre c
 // and half diagonal e whose centre lies D from the surface, the face nearest to any point of the
 // cell lies within D + 2e of c (it is within D + e of the point): those faces are the cell's
@@ -248,7 +225,7 @@ struct MeshWallDistance::Impl {
           stamp[fi] = gather_id;
           if (std::abs(face_normals[fi].dot(c) - face_offsets[fi]) > radius) continue;  // its plane is farther
           const auto& t = faces[fi];
-          const double d2 = (c - closest_on_triangle(c, vertices[t[0]], vertices[t[1]], vertices[t[2]])).squaredNorm();
+          const double d2 = (c - closest_point_on_triangle(c, vertices[t[0]], vertices[t[1]], vertices[t[2]])).squaredNorm();
           if (d2 <= r2) gathered.emplace_back(std::sqrt(d2), f);
         }
       }
@@ -323,7 +300,7 @@ struct MeshWallDistance::Impl {
       // The distance to the face's plane bounds the distance to the face from below.
       if (std::abs(c.normal.dot(p) - c.offset) > best * (1 + 1e-12) + 1e-12) continue;
       const auto& tri = faces[static_cast<std::size_t>(c.face)];
-      const Eigen::Vector3d q = closest_on_triangle(p, vertices[tri[0]], vertices[tri[1]], vertices[tri[2]]);
+      const Eigen::Vector3d q = closest_point_on_triangle(p, vertices[tri[0]], vertices[tri[1]], vertices[tri[2]]);
       const double d2 = (p - q).squaredNorm();
       if (d2 < best2 || (d2 == best2 && c.face < face)) best2 = d2, best = std::sqrt(d2), point = q, face = c.face;
     }

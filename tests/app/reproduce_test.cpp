@@ -1,5 +1,6 @@
-// `gwsim reproduce`: the paper's qualitative findings (section 2) on the generated phantom, the
-// outputs it promises, and its refusals. Runs the built binary (GWSIM_BINARY).
+// `gwsim reproduce`: the paper's qualitative findings (section 2) on the generated phantom and on
+// the shared-data vessels, the outputs it promises, and its refusals. Runs the built binary
+// (GWSIM_BINARY).
 //
 // Findings checked (Zhou et al. 2010, Tables 2-3 and Figs. 9-10): the energy after the home-spring
 // relaxation is never above the energy before it (strictly below wherever the wire bends), and
@@ -18,6 +19,9 @@
 #include <map>
 #include <set>
 #include <sstream>
+#include <string>
+#include <utility>
+#include <vector>
 
 namespace fs = std::filesystem;
 using nlohmann::json;
@@ -100,8 +104,11 @@ TEST(Reproduce, GeneratedPhantomShowsThePapersFindings) {
     EXPECT_LE(j["relax"]["max_angle_violation_rad"].get<double>(), 1e-6);
     EXPECT_LE(j["relax"]["max_length_error"].get<double>(), 1e-6);
     EXPECT_GT(j["relax"]["iterations"].get<int>(), 0);
+    // The navigator leaves a wire the relaxation finds inside the lumen (its rounded tip).
+    EXPECT_TRUE(j["relax"]["start_feasible"].get<bool>());
   }
   EXPECT_EQ(grid.size(), 9u);
+  EXPECT_EQ(c["findings"]["bent_but_already_stationary"].get<int>(), 0);
 
   // The wires themselves: segment lengths l before and after, proximal end held.
   const json wires = read_json(out / "wires.json")["generated"];
@@ -175,6 +182,69 @@ TEST(Reproduce, GeneratedPhantomShowsThePapersFindings) {
   if (fig.rfind("skipped", 0) != 0) {
     EXPECT_TRUE(fs::exists(out / fig)) << fig;
   }
+}
+
+// The shared-data cases (BeamAdapter phantom, Table 2; vmtk aorta, Table 3) on a wider grid than
+// the default, and the same numbers whichever case runs first (the centerline of the BeamAdapter
+// phantom once depended on what the process had done before).
+TEST(Reproduce, RealVesselsShowThePapersFindingsWhateverRanBefore) {
+  GWSIM_REQUIRE_SHARED(beamadapter, "beamadapter/phantom.obj");
+  GWSIM_REQUIRE_SHARED(vmtk, "vmtk-aorta/aorta-surface.stl");
+  const auto dir = gwsim::test::scratch_dir();
+  const std::string grid = " --theta-max-deg 5,15,30 --segment-length-mm 0.5,2,4";
+  const std::string data = " --data '" + gwsim::test::shared_data_dir().string() + "'";
+  const fs::path first = dir / "beamadapter-first", second = dir / "vmtk-first";
+  for (const auto& [cases, out] : {std::pair{"beamadapter,vmtk", first}, std::pair{"vmtk,beamadapter", second}}) {
+    const CliRun r = run_gwsim("-q reproduce --quick --no-render --cases " + std::string(cases) + grid + data +
+                                   " --out '" + out.string() + "'",
+                               dir);
+    ASSERT_EQ(r.code, 0) << r.output;
+  }
+  const json summary = read_json(first / "summary.json");
+  ASSERT_EQ(summary["cases"].size(), 2u);
+  for (const auto& c : summary["cases"]) {
+    SCOPED_TRACE(c["case"].get<std::string>());
+    ASSERT_EQ(c["configs"].size(), 9u);
+    int relaxed = 0;
+    for (const auto& j : c["configs"]) {
+      SCOPED_TRACE("theta_max " + std::to_string(j["theta_max_deg"].get<double>()) + " deg, l " +
+                   std::to_string(j["segment_length_mm"].get<double>()) + " mm");
+      const double before = j["energy_before_nmm"], after = j["energy_after_nmm"];
+      EXPECT_TRUE(j["relax"]["start_feasible"].get<bool>());
+      EXPECT_LE(j["relax"]["start_wall_violation_mm"].get<double>(), 1e-5);
+      EXPECT_LE(after, before);
+      const bool moved = j["relax"]["iterations"].get<int>() > 0;
+      if (before > 1e-9 && moved) {
+        EXPECT_LT(after, before);
+      }
+      relaxed += before > 1e-9 && moved ? 1 : 0;
+      EXPECT_LE(j["relax"]["max_wall_violation_mm"].get<double>(), 1e-3);
+      EXPECT_LE(j["relax"]["max_angle_violation_rad"].get<double>(), 1e-6);
+      EXPECT_LE(j["relax"]["max_length_error"].get<double>(), 1e-6);
+    }
+    EXPECT_GE(relaxed, 5);
+    EXPECT_TRUE(c["findings"]["energy_after_le_before_everywhere"].get<bool>());
+    EXPECT_TRUE(c["findings"]["energy_strictly_lower_where_bent"].get<bool>());
+    EXPECT_TRUE(c["findings"]["behaviour_depends_on_theta_max_and_l"].get<bool>());
+  }
+  // Same inputs, same wires and energies, whatever ran before (the relaxation times differ).
+  auto rows_without_time = [](const fs::path& csv) {
+    std::istringstream in(read_text(csv));
+    std::vector<std::string> rows;
+    for (std::string line; std::getline(in, line);) {
+      std::vector<std::string> cells;
+      std::stringstream ls(line);
+      for (std::string cell; std::getline(ls, cell, ',');) cells.push_back(cell);
+      if (cells.size() > 14) cells.erase(cells.begin() + 14);  // relax_ms
+      std::string row;
+      for (const auto& cell : cells) row += cell + ",";
+      rows.push_back(row);
+    }
+    return rows;
+  };
+  for (const char* table : {"table2.csv", "table3.csv"})
+    EXPECT_EQ(rows_without_time(first / table), rows_without_time(second / table)) << table;
+  EXPECT_EQ(read_json(first / "wires.json"), read_json(second / "wires.json"));
 }
 
 TEST(Reproduce, BadOptionsAreRefusedByNameWithoutOutput) {

@@ -56,6 +56,19 @@ TEST(CylinderTriangle, KnownAnswers) {
   // A capsule would hit this triangle beyond the flat cap; the cylinder does not.
   m.vertices = {{-1, -1, 2.2}, {1, -1, 2.2}, {0, 2, 2.2}};
   EXPECT_FALSE(collides_brute_force(m, {s, e, 0.5}));
+  // A rounded end (the tip) holds the ball of radius r about the end: 0.2 beyond it collides,
+  // exactly r beyond does not, and nothing changes behind the start.
+  EXPECT_TRUE(collides_brute_force(m, {s, e, 0.5, true}));
+  EXPECT_FALSE(collides_brute_force(m, {s, e, 0.2, true}));
+  EXPECT_TRUE(collides_brute_force(m, {s, e, 0.2000001, true}));
+  m.vertices = {{-1, -1, -0.2}, {1, -1, -0.2}, {0, 2, -0.2}};
+  EXPECT_FALSE(collides_brute_force(m, {s, e, 0.5, true}));
+  // Off to the side of the end: within r of the end point only through the ball (its nearest
+  // vertex 0.375 from the axis line, 0.5 beyond the cap: 0.625 from the end, exactly in binary).
+  m.vertices = {{0.375, 0, 2.5}, {0.375, 0.125, 2.625}, {0.375, -0.125, 2.625}};
+  EXPECT_FALSE(collides_brute_force(m, {s, e, 0.625, true}));
+  EXPECT_TRUE(collides_brute_force(m, {s, e, 0.63, true}));
+  EXPECT_FALSE(collides_brute_force(m, {s, e, 0.63, false}));
 }
 
 TEST(CylinderTriangle, MatchesDenseSampling) {
@@ -89,7 +102,7 @@ TEST(CpuCollision, BvhAgreesWithBruteForceOnATube) {
   EXPECT_EQ(det->name(), "cpu");
   std::mt19937 rng(3);
   std::uniform_real_distribution<double> ang(0.0, 1.5), off(-2.6, 2.6), dir(-1, 1), len(0.5, 3.0), rad(0.1, 1.0);
-  int hits = 0, total = 0;
+  int hits = 0, total = 0, rounded_only = 0;
   std::vector<SegmentVolume> batch;
   for (int i = 0; i < 2000; ++i) {
     const double a = ang(rng);
@@ -97,13 +110,24 @@ TEST(CpuCollision, BvhAgreesWithBruteForceOnATube) {
     Vector3d d(dir(rng), dir(rng), dir(rng));
     if (d.norm() < 1e-3) continue;
     d.normalize();
-    const SegmentVolume seg{c, c + len(rng) * d, rad(rng)};
+    const SegmentVolume seg{c, c + len(rng) * d, rad(rng), i % 3 == 0};  // every third a rounded tip
     const bool bf = collides_brute_force(mesh, seg);
     EXPECT_EQ(det->collides(seg), bf) << i;
     hits += bf;
     ++total;
     batch.push_back(seg);
+    // The rounded end only adds to the flat-capped cylinder.
+    if (!seg.rounded_end) {
+      SegmentVolume rounded = seg;
+      rounded.rounded_end = true;
+      if (bf) {
+        EXPECT_TRUE(det->collides(rounded)) << i;
+      }
+      EXPECT_EQ(det->collides(rounded), collides_brute_force(mesh, rounded)) << i;
+      rounded_only += !bf && collides_brute_force(mesh, rounded);
+    }
   }
+  EXPECT_GT(rounded_only, 10);  // some segments hit the wall with their end's ball alone
   EXPECT_GT(hits, total / 10);
   EXPECT_LT(hits, total * 9 / 10);
   std::vector<std::uint8_t> flags;
@@ -174,9 +198,9 @@ TEST(GlCollision, ConservativeAgainstCpuWhenAvailable) {
   for (int i = 0; i < 200; ++i) {
     const Vector3d s(u(rng), u(rng), z(rng)), d(u(rng), u(rng), u(rng));
     if (d.norm() < 0.2) continue;
-    const SegmentVolume seg{s, s + d.normalized() * 2.0, 0.45};
+    const SegmentVolume seg{s, s + d.normalized() * 2.0, 0.45, i % 2 == 0};
     if (collides_brute_force(mesh, seg)) {
-      EXPECT_TRUE(gl->collides(seg)) << i;  // GL >= cylinder
+      EXPECT_TRUE(gl->collides(seg)) << i;  // GL >= cylinder (and its rounded end)
     }
   }
 }

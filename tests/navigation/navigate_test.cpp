@@ -10,6 +10,8 @@
 #include "tube_mesh.h"
 
 #include <cmath>
+#include <iostream>
+#include <limits>
 #include <numbers>
 #include <random>
 
@@ -131,6 +133,37 @@ TEST(Navigate, StraightTubeGivesAStraightWire) {
   const StepStats out = nav.pull(w, 100.0);
   EXPECT_TRUE(out.limit_reached);
   EXPECT_NEAR(w.insertion_depth_mm, 0.0, 1e-9);
+}
+
+// Pushed into a dead end, the rounded tip stops r from the wall (as the relaxation's capsules
+// need); a flat-capped tip may touch the wall head-on with its end joint.
+TEST(Navigate, RoundedTipKeepsItsRadiusFromTheWallAtADeadEnd) {
+  const auto model = segmentation::straight_tube(20.0, 2.0);  // capsule: closed, rounded far end at z = 22
+  const TriangleMesh mesh = test::sdf_tube_mesh(model, 0.3);
+  const Mask mask = segmentation::rasterize(model, segmentation::grid_for(model, 0.3, 2.0));
+  auto wall_distance = [&](const Vector3d& p) {
+    double best = std::numeric_limits<double>::infinity();
+    for (const auto& f : mesh.faces)
+      best = std::min(best, (closest_point_on_triangle(p, mesh.vertices[f[0]], mesh.vertices[f[1]], mesh.vertices[f[2]]) - p).norm());
+    return best;
+  };
+  double tip_gap[2] = {0, 0};
+  for (const bool rounded : {true, false}) {
+    NavigationOptions o;
+    o.rounded_tip = rounded;
+    Navigator nav(mesh, mask, nullptr, o);
+    WireProperties p = wire_props(30);
+    p.segment_length_mm = 1.0;
+    Guidewire w = make_guidewire(p, {0.3, 0, 2}, {0, 0, 1}, 2.0);
+    const StepStats st = nav.push(w, 40.0);
+    EXPECT_TRUE(st.blocked() || st.limit_reached) << "rounded " << rounded;
+    EXPECT_GT(w.joint_positions_mm.back().z(), 19.0) << "rounded " << rounded;  // it did reach the end
+    tip_gap[rounded ? 0 : 1] = wall_distance(w.joint_positions_mm.back());
+    EXPECT_TRUE(nav.colliding_segments(w).empty());
+  }
+  std::cout << "[ info ] tip to wall: rounded " << tip_gap[0] << " mm, flat " << tip_gap[1] << " mm (r 0.4)\n";
+  EXPECT_GE(tip_gap[0], 0.4);
+  EXPECT_LT(tip_gap[1], 0.4);  // the flat cap let the end joint come closer: the option matters
 }
 
 TEST(Navigate, WireFollowsTheBendOfATorus) {

@@ -59,4 +59,9 @@ struct MeshTopology {
 
 MeshTopology analyze_topology(const TriangleMesh& mesh);
 
+/// The point of triangle abc nearest to p (Ericson, Real-Time Collision Detection 5.1.5); a
+/// degenerate triangle gives a point of its edges.
+Eigen::Vector3d closest_point_on_triangle(const Eigen::Vector3d& p, const Eigen::Vector3d& a, const Eigen::Vector3d& b,
+                                          const Eigen::Vector3d& c);
+
 }  // namespace gwsim

@@ -14,7 +14,9 @@
 // two cap planes through start and end (flat caps, not a capsule), so the GL prism (side 2r,
 // near plane at start, far plane at end) contains it: GL hits are a superset of CPU hits.
 // A triangle collides when some point of it lies strictly within distance r of the axis, between
-// the cap planes. Touching at exactly r is not a collision.
+// the cap planes. Touching at exactly r is not a collision. A segment with rounded_end (the wire's
+// tip) also holds the ball of radius r about its end: a triangle strictly within r of the end
+// point collides too (the GL prism then reaches r beyond the end, and still contains the volume).
 
 #include <gwsim/core/mesh.h>
 
@@ -34,6 +36,7 @@ struct SegmentVolume {
   Eigen::Vector3d start_mm{0, 0, 0};
   Eigen::Vector3d end_mm{0, 0, 1};
   double radius_mm = 0.5;
+  bool rounded_end = false;  ///< also the ball of radius_mm about end_mm (a rounded tip)
 };
 
 /// Smallest distance (mm) from the axis of the segment [start, end] to the part of triangle abc

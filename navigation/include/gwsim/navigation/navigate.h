@@ -18,7 +18,8 @@
 //  3. cancels each collision of segment n (section 1.4): candidate end points P on the sphere of
 //     radius l about C = p_n (end of segment n-1), in polar rings of `ring_step_rad` about the
 //     rest direction of joint n, smallest bend first; P must be inside the lumen Mask
-//     (optionally with margin r); the cylinder CP is tested exactly against the triangles whose
+//     (optionally with margin r); the cylinder CP (with the ball of radius r about P for the tip
+//     segment: NavigationOptions::rounded_tip) is tested exactly against the triangles whose
 //     bounding spheres meet the ball about C (subset gathered once per cancellation). The first
 //     ring with a clear candidate wins; within it, the best tie-break score (below). When that
 //     ring lies beyond theta_max, its clear candidates, best score first, are each pulled back
@@ -65,6 +66,9 @@ struct NavigationOptions {
   double ring_step_rad = 0.0523599;           ///< polar ring spacing of the candidate sphere (rad), 3 deg
   double max_search_angle_rad = 1.5707963;    ///< candidates up to this bend from rest (rad), 90 deg
   bool require_mask_margin = false;           ///< also require P +/- r (_|_ to the segment) inside the mask
+  bool rounded_tip = true;                    ///< the tip segment ends in a half ball of radius r (an
+                                              ///< atraumatic tip): the tip keeps r from the wall, as
+                                              ///< relax's segments (capsules) need; false: flat cap
   int ap_max_joints = 30;                     ///< AP rotates at most this many joints behind n
   bool recover_tip_shape = true;              ///< step 4 above
   bool use_centerline_guidance = true;        ///< tie-break by the centerline when one is given
