@@ -635,18 +635,23 @@ void CenterlineWallDistance::gather(const Eigen::Vector3d& c, double radius_mm, 
   hood.items.clear();
   hood.keys_mm.clear();
   // By value at the centre: a query at distance t from it can stop at the first segment whose
-  // value there, less L_max t, exceeds the best found.
+  // value there, less L t, exceeds the best found (L the largest among the kept: a taper far away,
+  // a stenosis or a noisy radius, does not widen every query's scan).
   std::sort(kept.begin(), kept.end());
-  for (const auto& [f, i] : kept) hood.items.push_back(i), hood.keys_mm.push_back(f);
+  hood.key_slope = 1;
+  for (const auto& [f, i] : kept) {
+    hood.items.push_back(i), hood.keys_mm.push_back(f);
+    hood.key_slope = std::max(hood.key_slope, m.segments[i].lipschitz);
+  }
 }
 
 // The hood's candidates in order of their value at its centre: a query at distance t from it stops
-// at the first whose value there, less L_max t, exceeds the best found (same answer as the global
+// at the first whose value there, less L t, exceeds the best found (same answer as the global
 // search; the caller checks that the hood covers p).
 CenterlineWallDistance::Impl::Best CenterlineWallDistance::Impl::nearest_in(const WallNeighbourhood& hood,
                                                                             const Eigen::Vector3d& p) const {
   Best best;
-  const double reach = lipschitz_max * (p - hood.centre_mm).norm() * (1 + 1e-9) + 1e-9;
+  const double reach = hood.key_slope * (p - hood.centre_mm).norm() * (1 + 1e-9) + 1e-9;
   for (std::size_t k = 0; k < hood.items.size(); ++k) {
     if (hood.keys_mm[k] - reach > best.value) break;
     best.consider(segments[hood.items[k]], hood.items[k], p);

@@ -132,6 +132,8 @@ struct WallNeighbourhood {
   double radius_mm = -1;   ///< < 0: empty, covers nothing
   std::vector<int> items;       ///< the implementation's candidates (segments of a centerline tube)
   std::vector<double> keys_mm;  ///< and what it keeps with them (their values at the centre)
+  double key_slope = 1;         ///< how fast a candidate's value can change away from the centre
+                                ///< (per mm; the largest Lipschitz constant among them)
   bool covers(const Eigen::Vector3d& p_mm) const {
     return radius_mm >= 0 && (p_mm - centre_mm).squaredNorm() <= radius_mm * radius_mm;
   }
