@@ -284,8 +284,14 @@ TEST(Relax, CenterlineNeighbourhoodAnswersAsTheWholeTube) {
     taper.axis_mm.push_back(Vector3d(0.2 * std::sin(0.3 * i), 0, i));
     taper.radius_mm.push_back(3.0 - 0.05 * i);
   }
+  // And a steep cone (one segment, radius slope 0.8: its capsule value changes faster than 1 mm
+  // per mm) between straight pieces.
+  segmentation::TubeBranch cone;
+  cone.axis_mm = {Vector3d(0, 0, -4), Vector3d(0, 0, 0), Vector3d(0, 0, 5), Vector3d(0, 0, 9)};
+  cone.radius_mm = {1.0, 1.0, 5.0, 5.0};
   const std::vector<segmentation::TubeModel> tubes{segmentation::y_bifurcation(40, 30, 0.6, 4.0, 1.5),
-                                                   segmentation::paper_phantom(), segmentation::TubeModel{{taper}}};
+                                                   segmentation::paper_phantom(), segmentation::TubeModel{{taper}},
+                                                   segmentation::TubeModel{{cone}}};
   std::mt19937 rng(5);
   std::uniform_real_distribution<double> u(0.0, 1.0);
   int covered = 0, candidates = 0, hoods = 0;
