@@ -216,7 +216,10 @@ struct NearWall {
 // it) is sampled at 16 intervals (values and slopes) and every rise-to-fall between samples that
 // can matter refined, as the parabola misses creases of the wall (a tube around a polyline has one
 // at every node on the inner side of a bend, a mesh at every edge) and bumps shorter than the
-// segment; only a segment whose parabola is concave, or whose slopes turn, is searched so.
+// segment. Every segment near the wall is searched so: skipping those whose three samples look
+// convex (a former shortcut) made the search depend on which side of that test a point fell, so
+// a crease found at a trial a hair from the iterate had been missed at the iterate itself, and
+// no step was acceptable (BeamAdapter's coarse mesh: 11 of 147 reproduce runs ended so, 4 now).
 // Returns how many interior maxima above the ends it found (0 .. 1 + kExtraCreases): peaks[0]
 // the largest, then further distinct local maxima above `near_level`, highest first (several
 // creases under one segment can all reach the wall). Each peak carries the
@@ -257,10 +260,7 @@ int interior_max(const NearWall& wall, int segment, const Vec3& p0, const Vec3& 
   }
   std::array<Peak, K> found{};  // at most one per bracket
   int n_found = 0;
-  // Only where the values bend down (a concave parabola) or the slopes turn from rising to
-  // falling somewhere among the ends and the middle can the interior beat the ends.
-  const bool turns = (first.m > 0 && (mid.m < 0 || last.m < 0)) || (mid.m > 0 && last.m < 0);
-  if ((A < 0 || turns) && std::max({best.d, d0, d1}) > near_level) {
+  if (std::max({best.d, d0, d1}) > near_level) {
     std::array<Sample, K + 1> v{};
     v[0] = first;
     v[K] = last;
@@ -1132,6 +1132,11 @@ class Solver {
         }
         if (round == 0) {
           const double w_min = 1e-2 * h_scale_;
+          // A shaped tip's bend limit is on |theta - rest| in joint-angle space, which the chord
+          // form (the angle to the rest direction) matches only to first order: the miss is
+          // measured on the exact value, else the correction would chase the difference of the
+          // two even at a zero step (and no step is acceptable).
+          if (pb_.shaped) exact_energy(pb_, Q, false, es_soc_);
           for (int k = 0; k < kKinds; ++k)
             for (int b = 0; b < n; ++b) {
               const Con& c = cons_[k][b];
@@ -1142,6 +1147,7 @@ class Solver {
               double v;
               if (k == kW) v = wall_.evaluate(Q[j], nullptr, b) + pb_.r;
               else if (is_segment_kind(k)) v = wall_.evaluate((1 - c.s_param) * Q[j - 1] + c.s_param * Q[j], nullptr, b) + pb_.r;
+              else if (pb_.shaped) v = value(kT, b, es_soc_, ws_soc_);
               else v = pb_.s_theta * (chord(pb_, Q, rot_T_[b], j - 1).squaredNorm() - pb_.u_max);
               const double delta = v - (c.v + alpha * lin_change(c, b));  // the linear model's miss
               if (delta == 0) continue;
@@ -1318,6 +1324,8 @@ class Solver {
   std::vector<Vec3> step_, grad_;
   std::vector<double> rhs_, sol_, shift_, corr_;
   std::vector<Mat3> rot_T_;
+  ExactState es_soc_;  // make_trial's exact bends of a shaped tip (value() reads no wall for kT)
+  WallState ws_soc_;
   double mu_ = 0, rho_ = 0;
   double h_scale_ = 1, e_scale_ = 1, eps_ = 1e-10;
   int factorizations_ = 0;

@@ -191,7 +191,7 @@ TEST(Reproduce, RealVesselsShowThePapersFindingsWhateverRanBefore) {
   GWSIM_REQUIRE_SHARED(beamadapter, "beamadapter/phantom.obj");
   GWSIM_REQUIRE_SHARED(vmtk, "vmtk-aorta/aorta-surface.stl");
   const auto dir = gwsim::test::scratch_dir();
-  const std::string grid = " --theta-max-deg 5,15,30 --segment-length-mm 0.5,2,4";
+  const std::string grid = " --theta-max-deg 5,15,30 --segment-length-mm 0.5,2,3";
   const std::string data = " --data '" + gwsim::test::shared_data_dir().string() + "'";
   const fs::path first = dir / "beamadapter-first", second = dir / "vmtk-first";
   for (const auto& [cases, out] : {std::pair{"beamadapter,vmtk", first}, std::pair{"vmtk,beamadapter", second}}) {
@@ -221,6 +221,10 @@ TEST(Reproduce, RealVesselsShowThePapersFindingsWhateverRanBefore) {
       EXPECT_LE(j["relax"]["max_wall_violation_mm"].get<double>(), 1e-3);
       EXPECT_LE(j["relax"]["max_angle_violation_rad"].get<double>(), 1e-6);
       EXPECT_LE(j["relax"]["max_length_error"].get<double>(), 1e-6);
+      // Converged, not stopped by a line search that found no acceptable step (a shaped tip at
+      // its bend limit in the aorta, theta_max 30 deg, l 3 mm, once stopped after one step at 94%
+      // of its energy: the correction of trials measured the limit on a different form).
+      EXPECT_EQ(j["relax"]["status"].get<std::string>(), "converged");
     }
     EXPECT_GE(relaxed, 5);
     EXPECT_TRUE(c["findings"]["energy_after_le_before_everywhere"].get<bool>());

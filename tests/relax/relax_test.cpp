@@ -181,6 +181,34 @@ TEST(Relax, ShapedTipCurlsBackTowardRest) {
   expect_invariants(res, wire, tube, 1e-5);
 }
 
+TEST(Relax, ShapedTipHeldAtItsBendLimitRelaxesToRest) {
+  // An angled tip (15 deg a joint, twisted out of plane) straightened to its bend limit
+  // (theta_max = 10 deg short of rest), away from the wall: it relaxes to rest, starting with
+  // every tip joint's limit binding.
+  const auto tube = segmentation::straight_tube(60, 3.0);
+  const auto wall = relax::CallableWallDistance::from_value(
+      [&tube](const Vector3d& p) { return tube.signed_distance(p); });
+  auto props = torus_props(30);
+  props.theta_max_rad = 10 * M_PI / 180;
+  props.tip.shape = navigation::TipShape::Angled;
+  props.tip.angle_rad = 45 * M_PI / 180;
+  props.tip.segments = 3;
+  navigation::Guidewire wire = navigation::make_guidewire(props, Vector3d(0, 0, 1), Vector3d(0, 0, 1), 30.0);
+  wire.twist_rad = 0.7;
+  for (int i = 1; i < wire.segment_count(); ++i) {
+    const Eigen::Vector2d rest = navigation::rest_angle(wire, i);
+    wire.joint_angles_rad[i] = rest.norm() > 0 ? Eigen::Vector2d(rest - props.theta_max_rad * rest.normalized()) : rest;
+  }
+  navigation::update_positions(wire);
+  ASSERT_NEAR(navigation::max_free_joint_deviation(wire), props.theta_max_rad, 1e-9);
+  ASSERT_LT(relax::max_wall_violation_mm(wire, wall, 40), 0.0 + 1e-12);
+  const auto res = relax::relax(wire, wall);
+  EXPECT_EQ(res.status, relax::RelaxStatus::Converged);
+  EXPECT_LT(res.energy_after_nmm, 1e-3 * res.energy_before_nmm);
+  EXPECT_LT(navigation::max_free_joint_deviation(res.wire), 0.01);
+  expect_invariants(res, wire, tube, 1e-5);
+}
+
 TEST(Relax, InfeasibleStartIsRestored) {
   const auto tube = segmentation::straight_tube(60, 2.0);
   const auto wall = relax::CallableWallDistance::from_value(
