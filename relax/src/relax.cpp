@@ -216,15 +216,19 @@ struct NearWall {
 // it) is sampled at 16 intervals (values and slopes) and every rise-to-fall between samples that
 // can matter refined, as the parabola misses creases of the wall (a tube around a polyline has one
 // at every node on the inner side of a bend, a mesh at every edge) and bumps shorter than the
-// segment. Every segment near the wall is searched so: skipping those whose three samples look
-// convex (a former shortcut) made the search depend on which side of that test a point fell, so
-// a crease found at a trial a hair from the iterate had been missed at the iterate itself, and
-// no step was acceptable (BeamAdapter's coarse mesh: 11 of 147 reproduce runs ended so, 4 now).
+// segment. Every segment that may come near the wall is searched so: skipping those whose three
+// samples looked convex (a former shortcut) made the search depend on which side of that test a
+// point fell, so a crease found at a trial a hair from the iterate had been missed at the
+// iterate itself, and no step was acceptable (BeamAdapter's coarse mesh: 11 of 147 reproduce
+// runs ended so; 1 with the slope bound below).
 // Returns how many interior maxima above the ends it found (0 .. 1 + kExtraCreases): peaks[0]
 // the largest, then further distinct local maxima above `near_level`, highest first (several
 // creases under one segment can all reach the wall). Each peak carries the
 // gradient of the maximum (Danskin): at a crease the one-sided gradients differ, and that of the
 // maximum is their combination that is stationary along the segment.
+// Slope bound of wall values along a segment (per mm): a distance is 1-Lipschitz; 1.5 allows for
+// a tapering tube's radius slope.
+constexpr double kSlopeBound = 1.5;
 struct Peak {
   double s = 0.5, d = -std::numeric_limits<double>::infinity();
   Vec3 g = Vec3::Zero();
@@ -260,7 +264,13 @@ int interior_max(const NearWall& wall, int segment, const Vec3& p0, const Vec3& 
   }
   std::array<Peak, K> found{};  // at most one per bracket
   int n_found = 0;
-  if (std::max({best.d, d0, d1}) > near_level) {
+  // Between two samples h apart, a wall value of slope at most L cannot rise above their mean +
+  // L h / 2: only a segment that cannot be ruled out so is searched (the halves' bound, not the
+  // samples alone: a crease 0.09 mm above the three samples of a 4 mm segment was missed at an
+  // iterate and found at a trial a hair away, and no step was acceptable).
+  const double Lh = kSlopeBound * 0.5 * e.norm();
+  if (std::max({best.d, d0, d1}) > near_level || 0.5 * (d0 + mid.d + Lh) > near_level ||
+      0.5 * (mid.d + d1 + Lh) > near_level) {
     std::array<Sample, K + 1> v{};
     v[0] = first;
     v[K] = last;
@@ -287,10 +297,9 @@ int interior_max(const NearWall& wall, int segment, const Vec3& p0, const Vec3& 
       return local;
     };
     // Every rise-to-fall between neighbouring samples holds a local maximum (a crease can hide
-    // between samples whose values do not show it). Refined in order of their upper bound (the
-    // wall is 1-Lipschitz in space; 1.5 allows for a tapering tube's radius slope), and only
-    // while that bound can still matter.
-    const double L = 1.5 * e.norm();
+    // between samples whose values do not show it). Refined in order of their upper bound, and
+    // only while that bound can still matter.
+    const double L = kSlopeBound * e.norm();
     struct Bracket {
       int k;
       double upper;
