@@ -213,7 +213,8 @@ struct NearWall {
 
 // Largest wall values along p0-p1 strictly inside the segment: the parabola through s = 0, 1/2, 1
 // and its vertex; a segment whose estimate comes within `near_level` of the wall (wall value above
-// it) is sampled at 16 intervals (values and slopes) and every rise-to-fall between samples that
+// it) is sampled at 8 intervals (values and slopes; 16 were no more robust on the reproduce
+// stress grid and twice the cost on the helix) and every rise-to-fall between samples that
 // can matter refined, as the parabola misses creases of the wall (a tube around a polyline has one
 // at every node on the inner side of a bend, a mesh at every edge) and bumps shorter than the
 // segment. Every segment that may come near the wall is searched so: skipping those whose three
@@ -226,6 +227,14 @@ struct NearWall {
 // creases under one segment can all reach the wall). Each peak carries the
 // gradient of the maximum (Danskin): at a crease the one-sided gradients differ, and that of the
 // maximum is their combination that is stationary along the segment.
+// Insertion sort for the few samples of one segment (std::sort's threshold of 16 makes GCC 12
+// warn about the array of 8 it never overruns).
+template <class It, class Less>
+void small_sort(It first, It last, Less less) {
+  for (It i = first; i != last; ++i)
+    for (It j = i; j != first && less(*j, *(j - 1)); --j) std::iter_swap(j, j - 1);
+}
+
 // Slope bound of wall values along a segment (per mm): a distance is 1-Lipschitz; 1.5 allows for
 // a tapering tube's radius slope.
 constexpr double kSlopeBound = 1.5;
@@ -242,7 +251,7 @@ struct Sample {
 
 int interior_max(const NearWall& wall, int segment, const Vec3& p0, const Vec3& p1, double d0, double d1,
                  const Vec3& g0, const Vec3& g1, double near_level, Peaks& peaks) {
-  constexpr int K = 16;
+  constexpr int K = 8;
   const Vec3 e = p1 - p0;
   auto at = [&](double s) {
     Sample x;
@@ -309,7 +318,7 @@ int interior_max(const NearWall& wall, int segment, const Vec3& p0, const Vec3& 
     for (int k = 0; k < K; ++k)
       if (v[k].m > 0 && v[k + 1].m < 0)
         brackets[count++] = {k, 0.5 * (v[k].d + v[k + 1].d + L / K)};
-    std::sort(brackets.begin(), brackets.begin() + count,
+    small_sort(brackets.begin(), brackets.begin() + count,
               [](const Bracket& a, const Bracket& b) { return a.upper > b.upper || (a.upper == b.upper && a.k < b.k); });
     for (int i = 0; i < count; ++i) {
       if (!(brackets[i].upper > near_level)) break;
@@ -322,7 +331,7 @@ int interior_max(const NearWall& wall, int segment, const Vec3& p0, const Vec3& 
   if (!(best.d > ends) || best.s <= 0.0 || best.s >= 1.0) return 0;
   peaks[0] = best;
   // Further distinct local maxima near the wall, highest first.
-  std::sort(found.begin(), found.begin() + n_found, [](const Peak& a, const Peak& b) { return a.d > b.d || (a.d == b.d && a.s < b.s); });
+  small_sort(found.begin(), found.begin() + n_found, [](const Peak& a, const Peak& b) { return a.d > b.d || (a.d == b.d && a.s < b.s); });
   int out = 1;
   for (int i = 0; i < n_found && out < 1 + kExtraCreases; ++i) {
     const Peak& p = found[i];

@@ -27,7 +27,7 @@
 //   W  dist(p_j) + r < b_W                       (the joint)
 //   S  dist(q) + r < b_S, q = the point of segment (p_{j-1}, p_j) nearest the wall, when that
 //      lies strictly inside the segment (1-D search: parabola through s = 0, 1/2, 1 and the
-//      slopes there; wherever a slope bound cannot keep the segment off the wall, 16 samples
+//      slopes there; wherever a slope bound cannot keep the segment off the wall, 8 samples
 //      with slopes, and every rise-to-fall between
 //      neighbouring samples whose Lipschitz bound can matter refined by the crossing of the
 //      tangents, safeguarded by bisection, to 1e-7 mm). Its gradient is Danskin's: at a crease of
