@@ -8,13 +8,28 @@
 namespace gwsim::relax::detail {
 
 KktSystem::KktSystem(int size, std::vector<std::pair<int, int>> entries) : size_(size) {
-  for (auto& e : entries)
+  // Column-major, rows ascending: the CSC order CHOLMOD wants. Bucketed by column, then each
+  // column's few rows in order (a general sort of the whole list cost 2% of a 50-segment
+  // relaxation, which builds two of these).
+  std::vector<std::size_t> start(static_cast<std::size_t>(size) + 1, 0);
+  for (auto& e : entries) {
     if (e.first > e.second) std::swap(e.first, e.second);
-  // Column-major, rows ascending: the CSC order CHOLMOD wants.
-  std::sort(entries.begin(), entries.end(), [](const auto& a, const auto& b) {
-    return a.second != b.second ? a.second < b.second : a.first < b.first;
-  });
-  entries.erase(std::unique(entries.begin(), entries.end()), entries.end());
+    ++start[static_cast<std::size_t>(e.second) + 1];
+  }
+  for (int c = 0; c < size; ++c) start[c + 1] += start[c];
+  std::vector<std::pair<int, int>> by_column(entries.size());
+  {
+    std::vector<std::size_t> next(start.begin(), start.end() - 1);
+    for (const auto& e : entries) by_column[next[static_cast<std::size_t>(e.second)]++] = e;
+  }
+  for (int c = 0; c < size; ++c) {
+    const auto first = by_column.begin() + static_cast<std::ptrdiff_t>(start[c]);
+    const auto last = by_column.begin() + static_cast<std::ptrdiff_t>(start[c + 1]);
+    for (auto i = first; i != last; ++i)
+      for (auto j = i; j != first && j->first < (j - 1)->first; --j) std::iter_swap(j, j - 1);
+  }
+  by_column.erase(std::unique(by_column.begin(), by_column.end()), by_column.end());
+  entries.swap(by_column);
   band_ = 0;
   for (const auto& e : entries) band_ = std::max(band_, e.second - e.first);
 

@@ -1099,14 +1099,15 @@ class Solver {
           w = c.z / s;
           g = mu_ / s;
         }
+        // A wall constraint's row has one or two non-zero blocks of three: skip the zero ones.
+        std::array<bool, 3> nonzero{};
+        for (int q = 0; q < 3; ++q) nonzero[q] = b - 2 + q >= 0 && !(c.a[q].array() == 0.0).all();
         for (int q = 0; q < 3; ++q) {
+          if (!nonzero[q]) continue;
           const int bq = b - 2 + q;
-          if (bq < 0) continue;
           grad_[bq] += g * c.a[q];
-          for (int q2 = q; q2 < 3; ++q2) {
-            const int bq2 = b - 2 + q2;
-            if (bq2 >= 0) addH(bq, bq2, w * c.a[q] * c.a[q2].transpose());
-          }
+          for (int q2 = q; q2 < 3; ++q2)
+            if (nonzero[q2]) addH(bq, b - 2 + q2, w * c.a[q] * c.a[q2].transpose());
         }
         if (c.has_hess && !c.penalty) {
           if (k == kW) addH(b, b, c.z * c.hess);
