@@ -2,6 +2,7 @@
 // The one conversion between gwsim's TriangleMesh and CGAL's Surface_mesh, for geometry's CGAL
 // translation units only (CGAL never reaches a public header).
 
+#include <gwsim/core/error.h>
 #include <gwsim/core/mesh.h>
 
 #include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
@@ -27,6 +28,13 @@ inline std::optional<CgalSurfaceMesh> try_to_surface_mesh(const TriangleMesh& me
   for (const auto& f : mesh.faces)
     if (sm.add_face(v[f[0]], v[f[1]], v[f[2]]) == CgalSurfaceMesh::null_face()) return std::nullopt;
   return sm;
+}
+
+/// try_to_surface_mesh, or InvalidInputError(what, ...) when the mesh is not an oriented manifold.
+inline CgalSurfaceMesh manifold_surface_mesh(const TriangleMesh& mesh, const char* what) {
+  auto sm = try_to_surface_mesh(mesh);
+  if (!sm) throw InvalidInputError(what, "not an oriented manifold triangle surface (a face could not be added)");
+  return std::move(*sm);
 }
 
 /// Back to an indexed mesh (garbage collected first; non-triangle faces are dropped).

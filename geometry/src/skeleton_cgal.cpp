@@ -12,22 +12,11 @@
 #include <unordered_set>
 
 namespace gwsim::geometry::detail {
-namespace {
 
-using K = CgalKernel;
-using Point = CgalPoint;
 using SurfaceMesh = CgalSurfaceMesh;
 
-SurfaceMesh to_surface_mesh(const TriangleMesh& mesh, const char* what) {
-  auto sm = try_to_surface_mesh(mesh);
-  if (!sm) throw InvalidInputError(what, "not an oriented manifold triangle surface (a face could not be added)");
-  return std::move(*sm);
-}
-
-}  // namespace
-
 TriangleMesh close_holes(const TriangleMesh& mesh, std::size_t max_hole_edges, std::size_t* holes_filled) {
-  SurfaceMesh sm = to_surface_mesh(mesh, "surface");
+  SurfaceMesh sm = manifold_surface_mesh(mesh, "surface");
   std::vector<SurfaceMesh::Halfedge_index> holes;
   std::unordered_set<std::uint32_t> seen;
   for (auto h : sm.halfedges()) {

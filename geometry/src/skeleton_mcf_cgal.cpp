@@ -11,8 +11,6 @@
 #include "cgal_surface_mesh.h"
 #include "geometry_internal.h"
 
-#include <gwsim/core/error.h>
-
 #include <CGAL/Mean_curvature_flow_skeletonization.h>
 #include <CGAL/Random.h>
 
@@ -22,8 +20,7 @@ namespace gwsim::geometry::detail {
 
 RawSkeleton mcf_skeleton(const TriangleMesh& closed_mesh, const McfParams& params) {
   using Skeletonization = CGAL::Mean_curvature_flow_skeletonization<CgalSurfaceMesh>;
-  auto sm = try_to_surface_mesh(closed_mesh);
-  if (!sm) throw InvalidInputError("surface", "not an oriented manifold triangle surface (a face could not be added)");
+  CgalSurfaceMesh sm = manifold_surface_mesh(closed_mesh, "surface");
   // The skeletonisation also draws from CGAL's global generator (spatial sorting): reseed it.
   CGAL::get_default_random() = CGAL::Random(1);
   // Address space only (committed as used). Measured peak: about 160 bytes a face (1 MB for the
@@ -32,7 +29,7 @@ RawSkeleton mcf_skeleton(const TriangleMesh& closed_mesh, const McfParams& param
   const std::size_t reserve_bytes = std::max<std::size_t>(std::size_t{256} << 20, closed_mesh.faces.size() << 12);
   AddressOrderedArena arena(reserve_bytes);
   ArenaScope scope(arena);
-  Skeletonization mcs(*sm);
+  Skeletonization mcs(sm);
   mcs.set_quality_speed_tradeoff(params.quality_speed_tradeoff);
   mcs.set_medially_centered_speed_tradeoff(params.medially_centered_speed_tradeoff);
   if (params.min_edge_length_mm > 0) mcs.set_min_edge_length(params.min_edge_length_mm);

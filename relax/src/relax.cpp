@@ -211,22 +211,6 @@ struct NearWall {
   }
 };
 
-// Largest wall values along p0-p1 strictly inside the segment: the parabola through s = 0, 1/2, 1
-// and its vertex; a segment whose estimate comes within `near_level` of the wall (wall value above
-// it) is sampled at 8 intervals (values and slopes; 16 were no more robust on the reproduce
-// stress grid and twice the cost on the helix) and every rise-to-fall between samples that
-// can matter refined, as the parabola misses creases of the wall (a tube around a polyline has one
-// at every node on the inner side of a bend, a mesh at every edge) and bumps shorter than the
-// segment. Every segment that may come near the wall is searched so: skipping those whose three
-// samples looked convex (a former shortcut) made the search depend on which side of that test a
-// point fell, so a crease found at a trial a hair from the iterate had been missed at the
-// iterate itself, and no step was acceptable (BeamAdapter's coarse mesh: 11 of 147 reproduce
-// runs ended so; 1 with the slope bound below).
-// Returns how many interior maxima above the ends it found (0 .. 1 + kExtraCreases): peaks[0]
-// the largest, then further distinct local maxima above `near_level`, highest first (several
-// creases under one segment can all reach the wall). Each peak carries the
-// gradient of the maximum (Danskin): at a crease the one-sided gradients differ, and that of the
-// maximum is their combination that is stationary along the segment.
 // Insertion sort for the few samples of one segment (std::sort's threshold of 16 makes GCC 12
 // warn about the array of 8 it never overruns).
 template <class It, class Less>
@@ -238,6 +222,23 @@ void small_sort(It first, It last, Less less) {
 // Slope bound of wall values along a segment (per mm): a distance is 1-Lipschitz; 1.5 allows for
 // a tapering tube's radius slope.
 constexpr double kSlopeBound = 1.5;
+
+// Largest wall values along p0-p1 strictly inside the segment: the parabola through s = 0, 1/2, 1
+// and its vertex; a segment that a slope bound on those samples cannot keep below `near_level`
+// (wall values above it are near the wall) is sampled at 8 intervals (values and slopes; 16 were
+// no more robust on the reproduce stress grid and twice the cost on the helix) and every
+// rise-to-fall between samples that can matter refined, as the parabola misses creases of the wall (a tube around a polyline has one
+// at every node on the inner side of a bend, a mesh at every edge) and bumps shorter than the
+// segment. Every segment that may come near the wall is searched so: skipping those whose three
+// samples looked convex (a former shortcut) made the search depend on which side of that test a
+// point fell, so a crease found at a trial a hair from the iterate had been missed at the
+// iterate itself, and no step was acceptable (BeamAdapter's coarse mesh: 11 of 147 reproduce
+// runs ended so; 1 with the slope bound below).
+// Returns how many interior maxima above the ends it found (0 .. 1 + kExtraCreases): peaks[0]
+// the largest, then further distinct local maxima above `near_level`, highest first (several
+// creases under one segment can all reach the wall). Each peak carries the
+// gradient of the maximum (Danskin): at a crease the one-sided gradients differ, and that of the
+// maximum is their combination that is stationary along the segment.
 struct Peak {
   double s = 0.5, d = -std::numeric_limits<double>::infinity();
   Vec3 g = Vec3::Zero();
@@ -771,13 +772,15 @@ class Solver {
       case kS: return ws.seg_max[b] + pb_.r;  // continuous as the interior maximum merges into an end
       case kS2:
       case kS3: return ws.s2_d[(k - kS2) * pb_.n + b] + pb_.r;  // at the modelled parameter (-inf when none)
-      default: {
-        const int i = pb_.f + b;
-        if (i < 1) return -std::numeric_limits<double>::infinity();
-        const double dev = es.excess[i] + pb_.theta_max;
-        return pb_.s_theta * ((2.0 - 2.0 * std::cos(std::min(dev, 3.0))) - pb_.u_max);
-      }
+      default: return bend_value(b, es);
     }
+  }
+  // The bend constraint of block b from the exact angles (|theta - rest| in joint-angle space).
+  double bend_value(int b, const ExactState& es) const {
+    const int i = pb_.f + b;
+    if (i < 1) return -std::numeric_limits<double>::infinity();
+    const double dev = es.excess[i] + pb_.theta_max;
+    return pb_.s_theta * ((2.0 - 2.0 * std::cos(std::min(dev, 3.0))) - pb_.u_max);
   }
 
   // Bounds from the start: nominal unless the start sits between nominal and the tolerance (then
@@ -1166,7 +1169,7 @@ class Solver {
               double v;
               if (k == kW) v = wall_.evaluate(Q[j], nullptr, b) + pb_.r;
               else if (is_segment_kind(k)) v = wall_.evaluate((1 - c.s_param) * Q[j - 1] + c.s_param * Q[j], nullptr, b) + pb_.r;
-              else if (pb_.shaped) v = value(kT, b, es_soc_, ws_soc_);
+              else if (pb_.shaped) v = bend_value(b, es_soc_);
               else v = pb_.s_theta * (chord(pb_, Q, rot_T_[b], j - 1).squaredNorm() - pb_.u_max);
               const double delta = v - (c.v + alpha * lin_change(c, b));  // the linear model's miss
               if (delta == 0) continue;
@@ -1343,8 +1346,7 @@ class Solver {
   std::vector<Vec3> step_, grad_;
   std::vector<double> rhs_, sol_, shift_, corr_;
   std::vector<Mat3> rot_T_;
-  ExactState es_soc_;  // make_trial's exact bends of a shaped tip (value() reads no wall for kT)
-  WallState ws_soc_;
+  ExactState es_soc_;  // make_trial's exact bends of a shaped tip
   double mu_ = 0, rho_ = 0;
   double h_scale_ = 1, e_scale_ = 1, eps_ = 1e-10;
   int factorizations_ = 0;
