@@ -115,6 +115,7 @@ struct MeshWallDistance::Impl {
   MeshSign sign;
   double h = 1, inv_h = 1, half_diagonal = 0.5;
   static constexpr int kMaxCandidates = 2048;
+  static constexpr double kHessianStep = 0.1;  // of the mean edge (hessian)
   // With a copy of its face's plane: a query reads its cell's list in order, not the faces at random.
   struct Candidate {
     Eigen::Vector3d normal;  // face_normals[face]
@@ -317,6 +318,26 @@ struct MeshWallDistance::Impl {
       *gradient = dist > 1e-12 ? Eigen::Vector3d(s * diff / dist) : face_normals[static_cast<std::size_t>(face)];
     return s * dist;
   }
+
+  // Central differences of the gradient over a tenth of the mean edge (WallDistance::hessian's
+  // 1e-4 mm sees a crease only right on it). A faceted wall is flat on its faces and all its
+  // curvature sits in the creases: spread over that width, a contact sliding towards a crease
+  // meets it in the Newton model a little before it reaches it. Measured against the 1e-4 mm step
+  // (and against the exact feature-wise form, 0 on faces): fewer iterations on the aorta and
+  // about half the time in gwsim reproduce's relaxations on its coarser meshes.
+  Eigen::Matrix3d hessian(const Eigen::Vector3d& p) const {
+    const double step = kHessianStep * h;
+    Eigen::Matrix3d H;
+    for (int a = 0; a < 3; ++a) {
+      Eigen::Vector3d q = p, gp, gm;
+      q(a) += step;
+      evaluate(q, cell_of(q), &gp);
+      q(a) = p(a) - step;
+      evaluate(q, cell_of(q), &gm);
+      H.col(a) = (gp - gm) / (2 * step);
+    }
+    return 0.5 * (H + H.transpose());
+  }
 };
 
 MeshWallDistance::MeshWallDistance(const TriangleMesh& mesh, MeshSign sign)
@@ -339,6 +360,8 @@ double MeshWallDistance::evaluate_near_wall(const Eigen::Vector3d& p, Eigen::Vec
   }
   return clamp_to_depth(impl_->evaluate(p, cell, gradient), gradient, depth_mm);
 }
+
+Eigen::Matrix3d MeshWallDistance::hessian(const Eigen::Vector3d& p) const { return impl_->hessian(p); }
 
 // ---------------------------------------------------------------------------------------------
 // The tube is the union of tapered capsules around the centerline segments, and its signed

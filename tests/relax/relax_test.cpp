@@ -284,6 +284,30 @@ TEST(Relax, MeshWallDistanceGridAgreesWithTheTree) {
   EXPECT_GT(inside, 100);
 }
 
+TEST(Relax, MeshWallDistanceHessianSpreadsACreaseOverATenthOfAnEdge) {
+  // Inside a unit cube (12 triangles, mean edge (2 + sqrt 2) / 3): zero on a face's flat part;
+  // on the bisector of an edge, the jump of the gradient across the crease over twice the step.
+  TriangleMesh cube;
+  for (int i = 0; i < 8; ++i) cube.vertices.emplace_back(i & 1, (i >> 1) & 1, (i >> 2) & 1);
+  cube.faces = {{0, 2, 1}, {1, 2, 3}, {4, 5, 6}, {5, 7, 6}, {0, 1, 4}, {1, 5, 4},
+                {2, 6, 3}, {3, 6, 7}, {0, 4, 2}, {2, 4, 6}, {1, 3, 5}, {3, 7, 5}};
+  const relax::MeshWallDistance wall(cube);
+  const double step = 0.1 * (2 + std::sqrt(2.0)) / 3;
+  EXPECT_NEAR(wall.evaluate(Vector3d(0.5, 0.3, 0.3), nullptr), -0.3, 1e-15);
+  // Nearest the face y = 0, more than a step from any other face's tie.
+  EXPECT_LT(wall.hessian(Vector3d(0.5, 0.2, 0.45)).norm(), 1e-12);
+  EXPECT_LT(wall.hessian(Vector3d(0.35, 0.2, 0.5)).norm(), 1e-12);
+  // On the bisector of the edge y = z = 0: the gradient turns from -e_y to -e_z.
+  Eigen::Matrix3d expected;
+  expected << 0, 0, 0, 0, 1, -1, 0, -1, 1;
+  expected /= 2 * step;
+  EXPECT_LT((wall.hessian(Vector3d(0.5, 0.3, 0.3)) - expected).norm(), 1e-9 / step);
+  // Within half a step of the bisector both stencils still straddle the crease; a step and a
+  // half away, none does.
+  EXPECT_LT((wall.hessian(Vector3d(0.5, 0.3, 0.3 + 0.5 * step)) - expected).norm(), 1e-9 / step);
+  EXPECT_LT(wall.hessian(Vector3d(0.5, 0.3, 0.3 + 1.5 * step)).norm(), 1e-12);
+}
+
 TEST(Relax, CenterlineWallDistanceIsTheTubeUnionAcrossAFork) {
   // A thin branch leaving a wide trunk: the distance is the union's (TubeModel's), continuous
   // across the fork, not the value of the nearest axis point (which jumps there).

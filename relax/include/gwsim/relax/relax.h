@@ -215,6 +215,9 @@ class MeshWallDistance final : public WallDistance {
   double evaluate(const Eigen::Vector3d& p_mm, Eigen::Vector3d* gradient) const override;
   /// A cell whose points all lie deeper than `depth_mm` answers without a closest-point search.
   double evaluate_near_wall(const Eigen::Vector3d& p_mm, Eigen::Vector3d* gradient, double depth_mm) const override;
+  /// Central differences of the gradient with a step of a tenth of the mean edge (not 1e-4 mm):
+  /// the curvature of a crease, where a faceted wall keeps all of it, shows within that distance.
+  Eigen::Matrix3d hessian(const Eigen::Vector3d& p_mm) const override;
 
  private:
   struct Impl;
