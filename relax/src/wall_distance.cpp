@@ -645,14 +645,30 @@ double CenterlineWallDistance::evaluate(const Eigen::Vector3d& p, Eigen::Vector3
 // segment with f_s(c) - L_s radius > f_b(c) + L_b radius loses everywhere in the ball.
 void CenterlineWallDistance::gather(const Eigen::Vector3d& c, double radius_mm, WallNeighbourhood& hood) const {
   const Impl& m = *impl_;
-  const Impl::Best best = m.nearest_segment(c);
-  const double limit =
-      best.value + m.segments[best.segment].lipschitz * radius_mm + 1e-9 * (1 + std::abs(best.value) + radius_mm);
-  // Included segments have f_s(c) <= limit + L_s radius.
+  // An upper bound u on the smallest value at c, from the hood's old candidates (it is usually
+  // re-gathered a little way along the wire, so the nearest segment is among them) or else the
+  // global search. Every segment kept below has f_s(c) <= f_b(c) + (L_b + L_s) radius + pad
+  // <= u + 2 L_max radius + pad (f_b >= -r_max bounds the pad), so one walk of the hierarchy
+  // visits them all and the nearest with them: the same neighbourhood as from the global search.
+  double upper = std::numeric_limits<double>::infinity();
+  for (const int i : hood.items) upper = std::min(upper, m.capsule_value(m.segments[static_cast<std::size_t>(i)], c));
+  if (!std::isfinite(upper)) upper = m.nearest_segment(c).value;
+  const double pad_bound = 1e-9 * (1 + std::max(std::abs(upper), m.r_max) + radius_mm);
   std::vector<std::pair<double, int>> kept;
-  m.segments_below(c, limit + m.lipschitz_max * radius_mm, [&](int i, double f) {
-    if (f - m.segments[i].lipschitz * radius_mm <= limit) kept.emplace_back(f, i);
-  });
+  m.segments_below(c, upper + 2 * m.lipschitz_max * radius_mm + pad_bound, [&](int i, double f) { kept.emplace_back(f, i); });
+  // The nearest at c (ties: the lower index, as the global search).
+  double best_value = std::numeric_limits<double>::infinity();
+  int best_segment = -1;
+  for (const auto& [f, i] : kept)
+    if (f < best_value || (f == best_value && i < best_segment)) best_value = f, best_segment = i;
+  const double limit = best_value + m.segments[static_cast<std::size_t>(best_segment)].lipschitz * radius_mm +
+                       1e-9 * (1 + std::abs(best_value) + radius_mm);
+  // Included segments have f_s(c) <= limit + L_s radius.
+  kept.erase(std::remove_if(kept.begin(), kept.end(),
+                            [&](const std::pair<double, int>& e) {
+                              return e.first - m.segments[static_cast<std::size_t>(e.second)].lipschitz * radius_mm > limit;
+                            }),
+             kept.end());
   hood.centre_mm = c;
   hood.radius_mm = radius_mm;
   hood.items.clear();

@@ -352,10 +352,19 @@ TEST(Relax, CenterlineNeighbourhoodAnswersAsTheWholeTube) {
     Vector3d lo, hi;
     tube.bounds(lo, hi);
     relax::WallNeighbourhood hood;
+    Vector3d centre = lo;
     for (int c = 0; c < 300; ++c) {
-      const Vector3d centre = lo + Vector3d(u(rng), u(rng), u(rng)).cwiseProduct(hi - lo);
+      // Every other ball a little way from the last (as a relaxation re-gathers along the wire):
+      // the old candidates hint at the new ones, and the result must not depend on them.
+      centre = c % 2 ? Vector3d(centre + Vector3d(u(rng) - 0.5, u(rng) - 0.5, u(rng) - 0.5))
+                     : Vector3d(lo + Vector3d(u(rng), u(rng), u(rng)).cwiseProduct(hi - lo));
       const double radius = 0.05 + 3.0 * u(rng);
       wall.gather(centre, radius, hood);
+      relax::WallNeighbourhood fresh;
+      wall.gather(centre, radius, fresh);
+      ASSERT_EQ(hood.items, fresh.items);
+      ASSERT_EQ(hood.keys_mm, fresh.keys_mm);
+      ASSERT_EQ(hood.key_slope, fresh.key_slope);
       ASSERT_FALSE(hood.items.empty());
       candidates += static_cast<int>(hood.items.size());
       ++hoods;
