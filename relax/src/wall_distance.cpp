@@ -617,8 +617,32 @@ struct CenterlineWallDistance::Impl {
         if (best.segment >= 0 && best.value <= h - r_max) return best;
       }
     }
-    best = Best{};
-    for (int i = 0; i < static_cast<int>(segments.size()); ++i) best.consider(segments[i], i, p);
+    return nearest_by_tree(p);
+  }
+
+  // Far from the centerline (a trial thrown off, a point outside the grid): the sphere hierarchy,
+  // nearer child first, a node skipped when even its widest segment's value at its nearest point
+  // cannot reach the best (with a margin: a tie is never skipped). A scan of every segment cost
+  // tens of thousands of operations a query on a dense polyline.
+  Best nearest_by_tree(const Eigen::Vector3d& p) const {
+    Best best;
+    if (nodes.empty()) return best;
+    std::array<int, 128> stack{};
+    int top = 0;
+    stack[top++] = 0;
+    auto lower = [&](const Node& nd) { return (p - nd.centre).norm() - nd.radius - nd.r_max; };
+    while (top > 0) {
+      const Node& nd = nodes[static_cast<std::size_t>(stack[--top])];
+      const double lb = lower(nd);
+      if (lb - 1e-9 * (1 + std::abs(lb)) > best.value) continue;
+      if (nd.left < 0 || top + 2 > static_cast<int>(stack.size())) {
+        for (int i = nd.begin; i < nd.end; ++i) best.consider(segments[static_cast<std::size_t>(i)], i, p);
+        continue;
+      }
+      const bool left_first = lower(nodes[static_cast<std::size_t>(nd.left)]) <= lower(nodes[static_cast<std::size_t>(nd.right)]);
+      stack[top++] = left_first ? nd.right : nd.left;
+      stack[top++] = left_first ? nd.left : nd.right;
+    }
     return best;
   }
 };
@@ -645,14 +669,34 @@ double CenterlineWallDistance::evaluate(const Eigen::Vector3d& p, Eigen::Vector3
 // segment with f_s(c) - L_s radius > f_b(c) + L_b radius loses everywhere in the ball.
 void CenterlineWallDistance::gather(const Eigen::Vector3d& c, double radius_mm, WallNeighbourhood& hood) const {
   const Impl& m = *impl_;
-  // An upper bound u on the smallest value at c, from the hood's old candidates (it is usually
-  // re-gathered a little way along the wire, so the nearest segment is among them) or else the
-  // global search. Every segment kept below has f_s(c) <= f_b(c) + (L_b + L_s) radius + pad
+  // An upper bound u on the smallest value at c: from the hood's old candidates and down the
+  // polyline from the best of them (it is usually re-gathered a little way along the wire), or
+  // else the global search (the grid's 27 cells cost several times the walk on a dense polyline,
+  // and a neighbourhood is re-gathered after every move of half a segment). Every segment kept below has f_s(c) <= f_b(c) + (L_b + L_s) radius + pad
   // <= u + 2 L_max radius + pad (f_b >= -r_max bounds the pad), so one walk of the hierarchy
   // visits them all and the nearest with them: the same neighbourhood as from the global search.
   double upper = std::numeric_limits<double>::infinity();
-  for (const int i : hood.items) upper = std::min(upper, m.capsule_value(m.segments[static_cast<std::size_t>(i)], c));
-  if (!std::isfinite(upper)) upper = m.nearest_segment(c).value;
+  int seed = -1;
+  // Only from a hood nearby: from a trial thrown far along the wire the descent below could end
+  // in the wrong turn of a coil (a poor bound, a long walk).
+  if ((c - hood.centre_mm).squaredNorm() <= 4 * hood.radius_mm * hood.radius_mm)
+    for (const int i : hood.items) {
+      const double f = m.capsule_value(m.segments[static_cast<std::size_t>(i)], c);
+      if (f < upper) upper = f, seed = i;
+    }
+  if (seed >= 0) {
+    // Down the polyline from there (consecutive segments are neighbours along a branch): the
+    // hood usually moved along the wire, the nearest segment with it.
+    const int count = static_cast<int>(m.segments.size());
+    for (const int step : {-1, 1})
+      for (int i = seed + step; i >= 0 && i < count; i += step) {
+        const double f = m.capsule_value(m.segments[static_cast<std::size_t>(i)], c);
+        if (!(f < upper)) break;
+        upper = f;
+      }
+  } else {
+    upper = m.nearest_segment(c).value;
+  }
   const double pad_bound = 1e-9 * (1 + std::max(std::abs(upper), m.r_max) + radius_mm);
   std::vector<std::pair<double, int>> kept;
   m.segments_below(c, upper + 2 * m.lipschitz_max * radius_mm + pad_bound, [&](int i, double f) { kept.emplace_back(f, i); });

@@ -321,9 +321,14 @@ TEST(Relax, CenterlineWallDistanceIsTheTubeUnionAcrossAFork) {
       const Vector3d p = lo + Vector3d(u(rng), u(rng), u(rng)).cwiseProduct(hi - lo);
       EXPECT_NEAR(wall.signed_distance_mm(p), tube.signed_distance(p), 1e-12) << p.transpose();
     }
-    // Far away (beyond the grid's certified range) too.
+    // Far away (beyond the grid's certified range: the sphere hierarchy answers) too, on every side.
     const Vector3d far = hi + Vector3d(50, -20, 30);
     EXPECT_NEAR(wall.signed_distance_mm(far), tube.signed_distance(far), 1e-12);
+    for (int i = 0; i < 2000; ++i) {
+      const Vector3d p = lo - (hi - lo) + 3 * Vector3d(u(rng), u(rng), u(rng)).cwiseProduct(hi - lo);
+      Vector3d g;
+      EXPECT_NEAR(wall.evaluate(p, &g), tube.signed_distance(p), 1e-12) << p.transpose();
+    }
   }
 }
 
