@@ -669,44 +669,52 @@ double CenterlineWallDistance::evaluate(const Eigen::Vector3d& p, Eigen::Vector3
 // segment with f_s(c) - L_s radius > f_b(c) + L_b radius loses everywhere in the ball.
 void CenterlineWallDistance::gather(const Eigen::Vector3d& c, double radius_mm, WallNeighbourhood& hood) const {
   const Impl& m = *impl_;
-  // An upper bound u on the smallest value at c: from the hood's old candidates and down the
-  // polyline from the best of them (it is usually re-gathered a little way along the wire), or
-  // else the global search (the grid's 27 cells cost several times the walk on a dense polyline,
-  // and a neighbourhood is re-gathered after every move of half a segment). Every segment kept below has f_s(c) <= f_b(c) + (L_b + L_s) radius + pad
-  // <= u + 2 L_max radius + pad (f_b >= -r_max bounds the pad), so one walk of the hierarchy
-  // visits them all and the nearest with them: the same neighbourhood as from the global search.
+  // A segment u whose value at c bounds the smallest from above: the hood's old nearest and down
+  // the polyline from there (it is usually re-gathered a little way along the wire), or else the
+  // global search (the grid's 27 cells cost several times the walk on a dense polyline, and a
+  // neighbourhood is re-gathered after every move of half a segment). Every segment kept below
+  // has f_s(c) <= f_b(c) + (L_b + L_s) radius + pad <= f_u(c) + (L + L_max) radius + pad for any
+  // L >= L_b (f_b >= -r_max bounds the pad): one walk of the hierarchy with L = L_u visits them
+  // all and the nearest with them, unless the nearest b turns out steeper than u, when the walk
+  // is redone with L = L_max. The same neighbourhood as from the global search either way.
   double upper = std::numeric_limits<double>::infinity();
   int seed = -1;
   // Only from a hood nearby: from a trial thrown far along the wire the descent below could end
   // in the wrong turn of a coil (a poor bound, a long walk).
-  if ((c - hood.centre_mm).squaredNorm() <= 4 * hood.radius_mm * hood.radius_mm)
-    for (const int i : hood.items) {
-      const double f = m.capsule_value(m.segments[static_cast<std::size_t>(i)], c);
-      if (f < upper) upper = f, seed = i;
-    }
-  if (seed >= 0) {
-    // Down the polyline from there (consecutive segments are neighbours along a branch): the
-    // hood usually moved along the wire, the nearest segment with it.
+  if (!hood.items.empty() && (c - hood.centre_mm).squaredNorm() <= 4 * hood.radius_mm * hood.radius_mm) {
+    seed = hood.items.front();  // the nearest at the old centre
+    upper = m.capsule_value(m.segments[static_cast<std::size_t>(seed)], c);
+    // Down the polyline (consecutive segments are neighbours along a branch).
     const int count = static_cast<int>(m.segments.size());
+    const int start = seed;
     for (const int step : {-1, 1})
-      for (int i = seed + step; i >= 0 && i < count; i += step) {
+      for (int i = start + step; i >= 0 && i < count; i += step) {
         const double f = m.capsule_value(m.segments[static_cast<std::size_t>(i)], c);
         if (!(f < upper)) break;
-        upper = f;
+        upper = f, seed = i;
       }
   } else {
-    upper = m.nearest_segment(c).value;
+    const Impl::Best best = m.nearest_segment(c);
+    upper = best.value, seed = best.segment;
   }
   const double pad_bound = 1e-9 * (1 + std::max(std::abs(upper), m.r_max) + radius_mm);
   std::vector<std::pair<double, int>> kept;
-  m.segments_below(c, upper + 2 * m.lipschitz_max * radius_mm + pad_bound, [&](int i, double f) { kept.emplace_back(f, i); });
-  // The nearest at c (ties: the lower index, as the global search).
-  double best_value = std::numeric_limits<double>::infinity();
-  int best_segment = -1;
-  for (const auto& [f, i] : kept)
-    if (f < best_value || (f == best_value && i < best_segment)) best_value = f, best_segment = i;
-  const double limit = best_value + m.segments[static_cast<std::size_t>(best_segment)].lipschitz * radius_mm +
-                       1e-9 * (1 + std::abs(best_value) + radius_mm);
+  double slope = m.segments[static_cast<std::size_t>(seed)].lipschitz;
+  double best_value = 0, limit = 0;
+  for (;;) {
+    kept.clear();
+    m.segments_below(c, upper + (slope + m.lipschitz_max) * radius_mm + pad_bound,
+                     [&](int i, double f) { kept.emplace_back(f, i); });
+    // The nearest at c (ties: the lower index, as the global search).
+    best_value = std::numeric_limits<double>::infinity();
+    int best_segment = -1;
+    for (const auto& [f, i] : kept)
+      if (f < best_value || (f == best_value && i < best_segment)) best_value = f, best_segment = i;
+    const double best_slope = m.segments[static_cast<std::size_t>(best_segment)].lipschitz;
+    limit = best_value + best_slope * radius_mm + 1e-9 * (1 + std::abs(best_value) + radius_mm);
+    if (best_slope <= slope) break;
+    slope = m.lipschitz_max;
+  }
   // Included segments have f_s(c) <= limit + L_s radius.
   kept.erase(std::remove_if(kept.begin(), kept.end(),
                             [&](const std::pair<double, int>& e) {
