@@ -1045,8 +1045,28 @@ class Solver {
       pb_.chord.derivs(d.squaredNorm(), g1, g2);
       const Mat3 M = 2 * g1 * Mat3::Identity() + 4 * g2 * d * d.transpose();
       const Vec3 gd = 2 * g1 * d;
-      const std::array<Mat3, 3> C = {R / pb_.l, -(Mat3::Identity() + R) / pb_.l, Mat3::Identity() / pb_.l};
       const std::array<int, 3> blk = {block_of(i - 1), block_of(i), block_of(i + 1)};
+      const int tb = block_of(i + 1);
+      const Con& ct = cons_[kT][tb];
+      const bool bend_curvature = ct.present && !ct.penalty && ct.z > 0;
+      const double w = ct.z * 2 * pb_.s_theta;
+      if (!pb_.shaped) {
+        // R = I: the three blocks of d_i are multiples of the identity, so the products below
+        // reduce to scalings (the same values: the terms they drop are exact zeros).
+        const std::array<double, 3> c = {1.0 / pb_.l, -2.0 / pb_.l, 1.0 / pb_.l};
+        for (int a = 0; a < 3; ++a) {
+          if (blk[a] < 0) continue;
+          grad_[blk[a]] += c[a] * gd;
+          for (int b = a; b < 3; ++b)
+            if (blk[b] >= 0) addH(blk[a], blk[b], (c[a] * M) * c[b]);
+        }
+        if (bend_curvature)
+          for (int a = 0; a < 3; ++a)
+            for (int b = a; b < 3; ++b)
+              if (blk[a] >= 0 && blk[b] >= 0) addH(blk[a], blk[b], Mat3::Identity() * ((w * c[a]) * c[b]));
+        continue;
+      }
+      const std::array<Mat3, 3> C = {R / pb_.l, -(Mat3::Identity() + R) / pb_.l, Mat3::Identity() / pb_.l};
       for (int a = 0; a < 3; ++a) {
         if (blk[a] < 0) continue;
         grad_[blk[a]] += C[a].transpose() * gd;
@@ -1054,10 +1074,7 @@ class Solver {
           if (blk[c] >= 0) addH(blk[a], blk[c], C[a].transpose() * M * C[c]);
       }
       // Curvature of the bend constraint (convex), weighted by its multiplier.
-      const int tb = block_of(i + 1);
-      const Con& ct = cons_[kT][tb];
-      if (ct.present && !ct.penalty && ct.z > 0) {
-        const double w = ct.z * 2 * pb_.s_theta;
+      if (bend_curvature) {
         for (int a = 0; a < 3; ++a)
           for (int c = a; c < 3; ++c)
             if (blk[a] >= 0 && blk[c] >= 0) addH(blk[a], blk[c], w * C[a].transpose() * C[c]);
