@@ -371,9 +371,9 @@ Eigen::Matrix3d MeshWallDistance::hessian(const Eigen::Vector3d& p) const { retu
 // polylines. The relaxation queries thousands of points per iteration, all within about one lumen
 // radius of the centerline: a uniform grid of cell size h >= the largest radius answers those from
 // the 27 cells around the query, since any segment outside them is at least h away, so its value
-// is at least h - r_max; farther points are answered by scanning every segment. Neighbourhoods
-// (gather) collect their candidates through a hierarchy of bounding spheres over consecutive
-// segments instead: its pruning bound does not grow with the cell size.
+// is at least h - r_max; farther points (trials thrown off the tube) walk a hierarchy of bounding
+// spheres over consecutive segments. Neighbourhoods (gather) collect their candidates through
+// that hierarchy too: its pruning bound does not grow with the cell size.
 struct CenterlineWallDistance::Impl {
   struct Segment {
     Eigen::Vector3d a, e;  // start, end - start

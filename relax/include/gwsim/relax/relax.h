@@ -228,8 +228,9 @@ class MeshWallDistance final : public WallDistance {
 /// centerline segment, min over segments of |p - c_s(p)| - radius(c_s(p)) (c_s(p) the segment's
 /// point nearest p, radius interpolated between its nodes): segmentation::TubeModel::
 /// signed_distance of the same polylines, continuous across forks. Points within 1.25 max radius
-/// of the centerline are answered from a uniform grid of segments, farther ones by scanning every
-/// segment. The gradient includes the radius slope along tapering segments (the Hessian ignores it).
+/// of the centerline are answered from a uniform grid of segments, farther ones from a hierarchy of
+/// bounding spheres. The gradient includes the radius slope along tapering segments (linear in p
+/// along a segment, so the Hessian has no term for it).
 class CenterlineWallDistance final : public WallDistance {
  public:
   /// Throws InvalidInputError for a centerline without branches or with a radius <= 0.
@@ -241,7 +242,8 @@ class CenterlineWallDistance final : public WallDistance {
   double evaluate(const Eigen::Vector3d& p_mm, Eigen::Vector3d* gradient) const override;
   /// The segments that can be nearest somewhere in the ball: those whose capsule value at the
   /// centre is within (L_s + L_best) radius of the smallest (L: a capsule value's Lipschitz
-  /// constant, 1 + the radius slope), so that none left out can win inside it.
+  /// constant, 1 + the radius slope), so that none left out can win inside it. A `hood` gathered
+  /// before, nearby, only speeds the search up (from its nearest segment along the polyline).
   void gather(const Eigen::Vector3d& centre_mm, double radius_mm, WallNeighbourhood& hood) const override;
   double evaluate_near_wall_in(const WallNeighbourhood& hood, const Eigen::Vector3d& p_mm, Eigen::Vector3d* gradient,
                                double depth_mm) const override;
