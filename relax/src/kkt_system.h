@@ -26,10 +26,13 @@ class KktSystem {
   /// Copies the values of `other`, which must have been built from the same entries.
   void copy_values_from(const KktSystem& other);
   /// The value slot of entry (r, c) (either order). Precondition: in the pattern.
-  double& at(int r, int c) {
+  double& at(int r, int c) { return values_[slot(r, c)]; }
+  /// Where entry (r, c) (either order) sits in values(): fixed for the pattern's lifetime.
+  int slot(int r, int c) const {
     if (r > c) std::swap(r, c);
-    return values_[lookup_[static_cast<std::size_t>(c) * (band_ + 1) + static_cast<std::size_t>(c - r)]];
+    return lookup_[static_cast<std::size_t>(c) * (band_ + 1) + static_cast<std::size_t>(c - r)];
   }
+  double* values() { return values_; }
   /// Numeric LDL^T of the current values. False when CHOLMOD reports a zero pivot or an error.
   bool factorize();
   /// Negative pivots of the last successful factorisation (its inertia: a quasi-definite KKT

@@ -461,6 +461,14 @@ class Solver {
     }
     kkt_ = std::make_unique<detail::KktSystem>(size_, e);
     kkt_projection_ = std::make_unique<detail::KktSystem>(size_, std::move(e));
+    // The 3x3 position blocks' slots, (b - d, b) at b * 3 + d: assembly adds to them directly.
+    block_slots_.assign(static_cast<std::size_t>(3 * n), {});
+    for (int b = 0; b < n; ++b)
+      for (int d = 0; d <= 2 && d <= b; ++d)
+        for (int x = 0; x < 3; ++x)
+          for (int y = 0; y < 3; ++y)
+            block_slots_[static_cast<std::size_t>(3 * b + d)][static_cast<std::size_t>(3 * x + y)] =
+                kkt_->slot(kBlock * (b - d) + x, kBlock * b + y);
     h_scale_ = (pb.k + pb.kh * pb.l * pb.l) / (pb.l * pb.l);
     e_scale_ = h_scale_ * pb.l * pb.l;  // N*mm: energy / barrier parameter scale
     eps_ = 1e-10 * h_scale_;
@@ -1024,10 +1032,12 @@ class Solver {
       addH(bb, ba, M.transpose());
       return;
     }
+    const auto& slots = block_slots_[static_cast<std::size_t>(3 * bb + (bb - ba))];
+    double* values = kkt_->values();
     for (int x = 0; x < 3; ++x)
       for (int y = 0; y < 3; ++y) {
         if (ba == bb && x > y) continue;
-        kkt_->at(kBlock * ba + x, kBlock * bb + y) += M(x, y);
+        values[slots[static_cast<std::size_t>(3 * x + y)]] += M(x, y);
       }
   }
 
@@ -1354,6 +1364,7 @@ class Solver {
   double energy_tol_;
   int size_ = 0;
   std::unique_ptr<detail::KktSystem> kkt_, kkt_projection_;
+  std::vector<std::array<int, 9>> block_slots_;  // addH's slots in kkt_ (and kkt_projection_)
   std::array<std::vector<Con>, kKinds> cons_;
   std::array<double, kKinds> nominal_{}, tolerance_{};
   std::vector<double> seg_bound_;
