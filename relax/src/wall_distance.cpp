@@ -368,12 +368,11 @@ Eigen::Matrix3d MeshWallDistance::hessian(const Eigen::Vector3d& p) const { retu
 // distance the smallest capsule value f_s(p) = |p - c_s(p)| - r_s(c_s(p)) (c_s the nearest point of
 // segment s): continuous across forks (the nearest-axis-point rule is not: it jumps where a thin
 // branch leaves a wide trunk) and exactly segmentation::TubeModel::signed_distance of the same
-// polylines. The relaxation queries thousands of points per iteration, all within about one lumen
-// radius of the centerline: a uniform grid of cell size h >= the largest radius answers those from
-// the 27 cells around the query, since any segment outside them is at least h away, so its value
-// is at least h - r_max; farther points (trials thrown off the tube) walk a hierarchy of bounding
-// spheres over consecutive segments. Neighbourhoods (gather) collect their candidates through
-// that hierarchy too: its pruning bound does not grow with the cell size.
+// polylines. The relaxation queries thousands of points per iteration: a hierarchy of bounding
+// spheres over consecutive segments answers them, and neighbourhoods (gather) collect their
+// candidates through it. (A uniform grid of cells as wide as the largest radius, scanned over the
+// 27 cells around a query, was slower on every bench tube: a wide vessel drawn as a dense polyline
+// puts hundreds of segments in a cell, and points off the tube had to scan every segment.)
 struct CenterlineWallDistance::Impl {
   struct Segment {
     Eigen::Vector3d a, e;  // start, end - start
@@ -383,24 +382,10 @@ struct CenterlineWallDistance::Impl {
   };
   double lipschitz_max = 1;
   std::vector<Segment> segments;
-  double h = 1, inv_h = 1, r_max = 0;
-  Eigen::Vector3d origin{0, 0, 0};
-  std::unordered_map<std::uint64_t, std::pair<int, int>> cells;  // key -> range in cell_segments
-  std::vector<int> cell_segments;
-  std::vector<double> cell_r_max;  // per cell_segments range start: the cell's largest radius
-
-  static std::uint64_t key(long x, long y, long z) {
-    return (static_cast<std::uint64_t>(x & 0x1FFFFF) << 42) | (static_cast<std::uint64_t>(y & 0x1FFFFF) << 21) |
-           static_cast<std::uint64_t>(z & 0x1FFFFF);
-  }
-  long cell(double v, int axis) const { return static_cast<long>(std::floor((v - origin(axis)) * inv_h)); }
+  double r_max = 0;
 
   explicit Impl(const Centerline& c) {
-    Eigen::Vector3d lo = Eigen::Vector3d::Constant(std::numeric_limits<double>::infinity());
-    for (const auto& n : c.nodes) r_max = std::max(r_max, n.radius_mm), lo = lo.cwiseMin(n.position_mm);
-    h = std::max(1.25 * r_max, 1e-3);
-    inv_h = 1.0 / h;
-    origin = lo - Eigen::Vector3d::Constant(2 * h);
+    for (const auto& n : c.nodes) r_max = std::max(r_max, n.radius_mm);
     for (const auto& b : c.branches)
       for (std::size_t s = 0; s + 1 < b.nodes.size(); ++s) {
         const auto& n0 = c.nodes[b.nodes[s]];
@@ -418,63 +403,6 @@ struct CenterlineWallDistance::Impl {
         segments.push_back(g);
       }
     if (!segments.empty()) build_node(0, static_cast<int>(segments.size()));
-    // Bounds of the grid index (21 bits per axis); beyond them every segment is scanned.
-    std::vector<std::pair<std::uint64_t, int>> entries;
-    for (int i = 0; i < static_cast<int>(segments.size()); ++i) {
-      const Segment& g = segments[i];
-      const Eigen::Vector3d p0 = g.a.cwiseMin(g.a + g.e), p1 = g.a.cwiseMax(g.a + g.e);
-      const long x0 = cell(p0.x(), 0), x1 = cell(p1.x(), 0), y0 = cell(p0.y(), 1), y1 = cell(p1.y(), 1);
-      const long z0 = cell(p0.z(), 2), z1 = cell(p1.z(), 2);
-      if (x1 >= (1L << 20) || y1 >= (1L << 20) || z1 >= (1L << 20) ||
-          (x1 - x0 + 1) * (y1 - y0 + 1) * (z1 - z0 + 1) > 4096) {
-        grid_ok = false;
-        break;
-      }
-      for (long x = x0; x <= x1; ++x)
-        for (long y = y0; y <= y1; ++y)
-          for (long z = z0; z <= z1; ++z) entries.emplace_back(key(x, y, z), i);
-    }
-    if (!grid_ok) return;
-    std::sort(entries.begin(), entries.end());
-    cell_segments.reserve(entries.size());
-    cell_r_max.assign(entries.size(), 0.0);
-    for (std::size_t k = 0; k < entries.size();) {
-      std::size_t m = k;
-      while (m < entries.size() && entries[m].first == entries[k].first) cell_segments.push_back(entries[m++].second);
-      double r = 0;
-      for (std::size_t q = k; q < m; ++q) r = std::max(r, segments[entries[q].second].r_max);
-      cell_r_max[k] = r;
-      cells.emplace(entries[k].first, std::make_pair(static_cast<int>(k), static_cast<int>(m)));
-      k = m;
-    }
-    // A dense table of the cells when the grid is small enough (a hash lookup per cell would
-    // dominate a query otherwise).
-    Eigen::Vector3d hi = lo;
-    for (const auto& n : c.nodes) hi = hi.cwiseMax(n.position_mm);
-    for (int a = 0; a < 3; ++a) dims[a] = cell(hi(a), a) + 3;
-    const double total = static_cast<double>(dims[0]) * dims[1] * dims[2];
-    if (total <= 8.0e6) {
-      dense.assign(static_cast<std::size_t>(total), std::make_pair(0, 0));
-      for (const auto& [k, range] : cells) {
-        const long x = static_cast<long>(k >> 42), y = static_cast<long>((k >> 21) & 0x1FFFFF),
-                   z = static_cast<long>(k & 0x1FFFFF);
-        if (x < dims[0] && y < dims[1] && z < dims[2]) dense[dense_index(x, y, z)] = range;
-      }
-    }
-  }
-  bool grid_ok = true;
-  std::array<long, 3> dims{0, 0, 0};
-  std::vector<std::pair<int, int>> dense;  // (x, y, z) -> range in cell_segments, when small enough
-  std::size_t dense_index(long x, long y, long z) const {
-    return (static_cast<std::size_t>(z) * dims[1] + static_cast<std::size_t>(y)) * dims[0] + static_cast<std::size_t>(x);
-  }
-  std::pair<int, int> cell_range(long x, long y, long z) const {
-    if (!dense.empty()) {
-      if (x >= dims[0] || y >= dims[1] || z >= dims[2]) return {0, 0};
-      return dense[dense_index(x, y, z)];
-    }
-    const auto it = cells.find(key(x, y, z));
-    return it == cells.end() ? std::make_pair(0, 0) : it->second;
   }
 
   struct Near {
@@ -590,41 +518,10 @@ struct CenterlineWallDistance::Impl {
     return (p - g.a - t * g.e).norm() - (g.r0 + t * (g.r1 - g.r0));
   }
 
+  // The nearest segment (ties: the lower index) through the sphere hierarchy, nearer child first,
+  // a node skipped when even its widest segment's value at its nearest point cannot reach the
+  // best (with a margin: a tie is never skipped).
   Best nearest_segment(const Eigen::Vector3d& p) const {
-    Best best;
-    if (grid_ok) {
-      const long cx = cell(p.x(), 0), cy = cell(p.y(), 1), cz = cell(p.z(), 2);
-      if (cx >= 1 && cy >= 1 && cz >= 1 && cx < (1L << 20) && cy < (1L << 20) && cz < (1L << 20)) {
-        auto scan = [&](long x, long y, long z, double gap_mm) {
-          const auto range = cell_range(x, y, z);
-          if (range.first == range.second || gap_mm - cell_r_max[range.first] >= best.value) return;
-          for (int k = range.first; k < range.second; ++k) best.consider(segments[cell_segments[k]], cell_segments[k], p);
-        };
-        // The query's own cell first; a neighbour whose box lies so far that even its widest
-        // segment cannot beat the best so far is skipped.
-        scan(cx, cy, cz, 0.0);
-        const Eigen::Vector3d local = (p - origin) * inv_h;
-        const double fx = local.x() - cx, fy = local.y() - cy, fz = local.z() - cz;  // in [0, 1)
-        auto gap = [](long d, double frac) { return d < 0 ? frac : d > 0 ? 1.0 - frac : 0.0; };
-        for (long dx = -1; dx <= 1; ++dx)
-          for (long dy = -1; dy <= 1; ++dy)
-            for (long dz = -1; dz <= 1; ++dz) {
-              if (dx == 0 && dy == 0 && dz == 0) continue;
-              const double gx = gap(dx, fx), gy = gap(dy, fy), gz = gap(dz, fz);
-              scan(cx + dx, cy + dy, cz + dz, std::sqrt(gx * gx + gy * gy + gz * gz) * h);
-            }
-        // Segments outside the 27 cells are farther than h: their values exceed h - r_max.
-        if (best.segment >= 0 && best.value <= h - r_max) return best;
-      }
-    }
-    return nearest_by_tree(p);
-  }
-
-  // Far from the centerline (a trial thrown off, a point outside the grid): the sphere hierarchy,
-  // nearer child first, a node skipped when even its widest segment's value at its nearest point
-  // cannot reach the best (with a margin: a tie is never skipped). A scan of every segment cost
-  // tens of thousands of operations a query on a dense polyline.
-  Best nearest_by_tree(const Eigen::Vector3d& p) const {
     Best best;
     if (nodes.empty()) return best;
     std::array<int, 128> stack{};
@@ -671,12 +568,11 @@ void CenterlineWallDistance::gather(const Eigen::Vector3d& c, double radius_mm, 
   const Impl& m = *impl_;
   // A segment u whose value at c bounds the smallest from above: the hood's old nearest and down
   // the polyline from there (it is usually re-gathered a little way along the wire), or else the
-  // global search (the grid's 27 cells cost several times the walk on a dense polyline, and a
-  // neighbourhood is re-gathered after every move of half a segment). Every segment kept below
-  // has f_s(c) <= f_b(c) + (L_b + L_s) radius + pad <= f_u(c) + (L + L_max) radius + pad for any
-  // L >= L_b (f_b >= -r_max bounds the pad): one walk of the hierarchy with L = L_u visits them
-  // all and the nearest with them, unless the nearest b turns out steeper than u, when the walk
-  // is redone with L = L_max. The same neighbourhood as from the global search either way.
+  // global search. Every segment kept below has
+  //   f_s(c) <= f_b(c) + (L_b + L_s) radius + pad <= f_u(c) + (L + L_max) radius + pad
+  // for any L >= L_b (f_b >= -r_max bounds the pad): one walk of the hierarchy with L = L_u visits
+  // them all and the nearest with them, unless the nearest b turns out steeper than u, when the
+  // walk is redone with L = L_max. The same neighbourhood as from the global search either way.
   double upper = std::numeric_limits<double>::infinity();
   int seed = -1;
   // Only from a hood nearby: from a trial thrown far along the wire the descent below could end

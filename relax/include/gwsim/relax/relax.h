@@ -227,10 +227,9 @@ class MeshWallDistance final : public WallDistance {
 /// Signed distance to the tube around a centerline: the union of tapered capsules, one per
 /// centerline segment, min over segments of |p - c_s(p)| - radius(c_s(p)) (c_s(p) the segment's
 /// point nearest p, radius interpolated between its nodes): segmentation::TubeModel::
-/// signed_distance of the same polylines, continuous across forks. Points within 1.25 max radius
-/// of the centerline are answered from a uniform grid of segments, farther ones from a hierarchy of
-/// bounding spheres. The gradient includes the radius slope along tapering segments (linear in p
-/// along a segment, so the Hessian has no term for it).
+/// signed_distance of the same polylines, continuous across forks. Queries walk a hierarchy of
+/// bounding spheres over consecutive segments. The gradient includes the radius slope along
+/// tapering segments (linear in p along a segment, so the Hessian has no term for it).
 class CenterlineWallDistance final : public WallDistance {
  public:
   /// Throws InvalidInputError for a centerline without branches or with a radius <= 0.
