@@ -88,11 +88,6 @@ CylinderQuery CylinderQuery::make(const SegmentVolume& seg) {
   return q;
 }
 
-bool end_ball_hits(const CylinderQuery& q, const double* tri) {
-  const Eigen::Vector3d a(tri[0], tri[1], tri[2]), b(tri[3], tri[4], tri[5]), c(tri[6], tri[7], tri[8]);
-  return (closest_point_on_triangle(q.e, a, b, c) - q.e).squaredNorm() < q.r * q.r;
-}
-
 double axis_distance(const CylinderQuery& q, const double* tri) {
   // Each vertex as (height along axis, x, y in the _|_ plane), relative to the start.
   double h[3], x[3], y[3];
@@ -160,6 +155,13 @@ double axis_distance(const CylinderQuery& q, const double* tri) {
     best = std::min(best, origin_segment_distance2(px[i], py[i], px[j], py[j]));
   }
   return std::sqrt(best);
+}
+
+bool volume_hits(const CylinderQuery& q, const double* tri) {
+  if (axis_distance(q, tri) < q.r) return true;
+  if (!q.ball) return false;
+  const Eigen::Vector3d a(tri[0], tri[1], tri[2]), b(tri[3], tri[4], tri[5]), c(tri[6], tri[7], tri[8]);
+  return (closest_point_on_triangle(q.e, a, b, c) - q.e).squaredNorm() < q.r * q.r;
 }
 
 TriangleBvh::TriangleBvh(const TriangleMesh& mesh) {
@@ -238,8 +240,7 @@ inline bool TriangleBvh::triangle_hits(const CylinderQuery& q, std::int32_t t) c
   const double dx = cx - h * q.u.x(), dy = cy - h * q.u.y(), dz = cz - h * q.u.z();
   const double rr = q.r + sp[3];
   if (dx * dx + dy * dy + dz * dz > rr * rr) return false;
-  const double* tri = &tri_[9 * static_cast<std::size_t>(t)];
-  return axis_distance(q, tri) < q.r || (q.ball && end_ball_hits(q, tri));
+  return volume_hits(q, &tri_[9 * static_cast<std::size_t>(t)]);
 }
 
 bool TriangleBvh::leaf_hits(const CylinderQuery& q, std::int32_t first, std::int32_t count) const {
@@ -323,7 +324,7 @@ bool collides_brute_force(const TriangleMesh& mesh, const SegmentVolume& segment
     const auto& b = mesh.vertices.at(f[1]);
     const auto& c = mesh.vertices.at(f[2]);
     const double tri[9] = {a.x(), a.y(), a.z(), b.x(), b.y(), b.z(), c.x(), c.y(), c.z()};
-    if (detail::axis_distance(q, tri) < segment.radius_mm || (q.ball && detail::end_ball_hits(q, tri))) return true;
+    if (detail::volume_hits(q, tri)) return true;
   }
   return false;
 }

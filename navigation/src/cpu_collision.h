@@ -26,8 +26,9 @@ struct CylinderQuery {
 
 /// Exact axis distance (see cylinder_axis_triangle_distance_mm); tri = 9 doubles a,b,c.
 double axis_distance(const CylinderQuery& q, const double* tri);
-/// Whether the triangle comes strictly within r of the end point (the rounded end's ball).
-bool end_ball_hits(const CylinderQuery& q, const double* tri);
+/// Whether the triangle collides with the query's volume: strictly within r of the axis, or of
+/// the end point when the end is rounded.
+bool volume_hits(const CylinderQuery& q, const double* tri);
 
 class TriangleBvh {
  public:
