@@ -18,19 +18,23 @@
 
 namespace gwsim::relax {
 
-Eigen::Matrix3d WallDistance::hessian(const Eigen::Vector3d& p) const {
-  constexpr double h = 1e-4;
+namespace {
+// Central differences of the gradient with step h, symmetrised.
+Eigen::Matrix3d central_difference_hessian(const WallDistance& wall, const Eigen::Vector3d& p, double h) {
   Eigen::Matrix3d H;
   for (int a = 0; a < 3; ++a) {
     Eigen::Vector3d q = p, gp, gm;
     q(a) += h;
-    evaluate(q, &gp);
+    wall.evaluate(q, &gp);
     q(a) = p(a) - h;
-    evaluate(q, &gm);
+    wall.evaluate(q, &gm);
     H.col(a) = (gp - gm) / (2 * h);
   }
   return 0.5 * (H + H.transpose());
 }
+}  // namespace
+
+Eigen::Matrix3d WallDistance::hessian(const Eigen::Vector3d& p) const { return central_difference_hessian(*this, p, 1e-4); }
 
 namespace {
 // max(d, -depth), the gradient zeroed where clamped (evaluate_near_wall's contract).
@@ -318,26 +322,6 @@ struct MeshWallDistance::Impl {
       *gradient = dist > 1e-12 ? Eigen::Vector3d(s * diff / dist) : face_normals[static_cast<std::size_t>(face)];
     return s * dist;
   }
-
-  // Central differences of the gradient over a tenth of the mean edge (WallDistance::hessian's
-  // 1e-4 mm sees a crease only right on it). A faceted wall is flat on its faces and all its
-  // curvature sits in the creases: spread over that width, a contact sliding towards a crease
-  // meets it in the Newton model a little before it reaches it. Measured against the 1e-4 mm step
-  // (and against the exact feature-wise form, 0 on faces): fewer iterations on the aorta and
-  // about half the time in gwsim reproduce's relaxations on its coarser meshes.
-  Eigen::Matrix3d hessian(const Eigen::Vector3d& p) const {
-    const double step = kHessianStep * h;
-    Eigen::Matrix3d H;
-    for (int a = 0; a < 3; ++a) {
-      Eigen::Vector3d q = p, gp, gm;
-      q(a) += step;
-      evaluate(q, cell_of(q), &gp);
-      q(a) = p(a) - step;
-      evaluate(q, cell_of(q), &gm);
-      H.col(a) = (gp - gm) / (2 * step);
-    }
-    return 0.5 * (H + H.transpose());
-  }
 };
 
 MeshWallDistance::MeshWallDistance(const TriangleMesh& mesh, MeshSign sign)
@@ -361,7 +345,15 @@ double MeshWallDistance::evaluate_near_wall(const Eigen::Vector3d& p, Eigen::Vec
   return clamp_to_depth(impl_->evaluate(p, cell, gradient), gradient, depth_mm);
 }
 
-Eigen::Matrix3d MeshWallDistance::hessian(const Eigen::Vector3d& p) const { return impl_->hessian(p); }
+// Over a tenth of the mean edge (the default's 1e-4 mm sees a crease only right on it). A faceted
+// wall is flat on its faces and all its curvature sits in the creases: spread over that width, a
+// contact sliding towards a crease meets it in the Newton model a little before it reaches it.
+// Measured against the 1e-4 mm step (and against the exact feature-wise form, 0 on faces): fewer
+// iterations on the aorta and about half the time in gwsim reproduce's relaxations on its coarser
+// meshes.
+Eigen::Matrix3d MeshWallDistance::hessian(const Eigen::Vector3d& p) const {
+  return central_difference_hessian(*this, p, Impl::kHessianStep * impl_->h);
+}
 
 // ---------------------------------------------------------------------------------------------
 // The tube is the union of tapered capsules around the centerline segments, and its signed
