@@ -485,24 +485,41 @@ struct CenterlineWallDistance::Impl {
     return id;
   }
 
-  // Calls visit(i, value of segment i at p) for every segment whose value at p can be <= `bound`
-  // (at least those; each once).
-  template <class Visit>
-  void segments_below(const Eigen::Vector3d& p, double bound, Visit&& visit) const {
+  // Depth-first over the hierarchy: a node whose lower bound on its segments' values at p
+  // (distance to its sphere less its largest radius) makes skip(bound) true is passed over;
+  // leaf(begin, end) gets the segment ranges reached. With nearer_first the child with the lower
+  // bound goes first (a shrinking bound prunes more), else the left one.
+  template <class Skip, class Leaf>
+  void walk(const Eigen::Vector3d& p, bool nearer_first, Skip&& skip, Leaf&& leaf) const {
     if (nodes.empty()) return;
     std::array<int, 128> stack{};
     int top = 0;
     stack[top++] = 0;
+    auto lower = [&](int id) {
+      const Node& nd = nodes[static_cast<std::size_t>(id)];
+      return (p - nd.centre).norm() - nd.radius - nd.r_max;
+    };
     while (top > 0) {
-      const Node& nd = nodes[static_cast<std::size_t>(stack[--top])];
-      if ((p - nd.centre).norm() - nd.radius - nd.r_max > bound) continue;
+      const int id = stack[--top];
+      if (skip(lower(id))) continue;
+      const Node& nd = nodes[static_cast<std::size_t>(id)];
       if (nd.left < 0 || top + 2 > static_cast<int>(stack.size())) {
-        for (int i = nd.begin; i < nd.end; ++i) visit(i, capsule_value(segments[static_cast<std::size_t>(i)], p));
+        leaf(nd.begin, nd.end);
         continue;
       }
-      stack[top++] = nd.right;
-      stack[top++] = nd.left;
+      const bool left_first = !nearer_first || lower(nd.left) <= lower(nd.right);
+      stack[top++] = left_first ? nd.right : nd.left;
+      stack[top++] = left_first ? nd.left : nd.right;
     }
+  }
+
+  // Calls visit(i, value of segment i at p) for every segment whose value at p can be <= `bound`
+  // (at least those; each once).
+  template <class Visit>
+  void segments_below(const Eigen::Vector3d& p, double bound, Visit&& visit) const {
+    walk(p, false, [bound](double lb) { return lb > bound; }, [&](int begin, int end) {
+      for (int i = begin; i < end; ++i) visit(i, capsule_value(segments[static_cast<std::size_t>(i)], p));
+    });
   }
 
   double capsule_value(const Segment& g, const Eigen::Vector3d& p) const {
@@ -515,23 +532,9 @@ struct CenterlineWallDistance::Impl {
   // best (with a margin: a tie is never skipped).
   Best nearest_segment(const Eigen::Vector3d& p) const {
     Best best;
-    if (nodes.empty()) return best;
-    std::array<int, 128> stack{};
-    int top = 0;
-    stack[top++] = 0;
-    auto lower = [&](const Node& nd) { return (p - nd.centre).norm() - nd.radius - nd.r_max; };
-    while (top > 0) {
-      const Node& nd = nodes[static_cast<std::size_t>(stack[--top])];
-      const double lb = lower(nd);
-      if (lb - 1e-9 * (1 + std::abs(lb)) > best.value) continue;
-      if (nd.left < 0 || top + 2 > static_cast<int>(stack.size())) {
-        for (int i = nd.begin; i < nd.end; ++i) best.consider(segments[static_cast<std::size_t>(i)], i, p);
-        continue;
-      }
-      const bool left_first = lower(nodes[static_cast<std::size_t>(nd.left)]) <= lower(nodes[static_cast<std::size_t>(nd.right)]);
-      stack[top++] = left_first ? nd.right : nd.left;
-      stack[top++] = left_first ? nd.left : nd.right;
-    }
+    walk(p, true, [&best](double lb) { return lb - 1e-9 * (1 + std::abs(lb)) > best.value; }, [&](int begin, int end) {
+      for (int i = begin; i < end; ++i) best.consider(segments[static_cast<std::size_t>(i)], i, p);
+    });
     return best;
   }
 };
