@@ -1060,35 +1060,26 @@ class Solver {
       const Con& ct = cons_[kT][tb];
       const bool bend_curvature = ct.present && !ct.penalty && ct.z > 0;
       const double w = ct.z * 2 * pb_.s_theta;
-      if (!pb_.shaped) {
-        // R = I: the three blocks of d_i are multiples of the identity, so the products below
-        // reduce to scalings (the same values: the terms they drop are exact zeros).
-        const std::array<double, 3> c = {1.0 / pb_.l, -2.0 / pb_.l, 1.0 / pb_.l};
-        for (int a = 0; a < 3; ++a) {
-          if (blk[a] < 0) continue;
-          grad_[blk[a]] += c[a] * gd;
-          for (int b = a; b < 3; ++b)
-            if (blk[b] >= 0) addH(blk[a], blk[b], (c[a] * M) * c[b]);
-        }
-        if (bend_curvature)
-          for (int a = 0; a < 3; ++a)
-            for (int b = a; b < 3; ++b)
-              if (blk[a] >= 0 && blk[b] >= 0) addH(blk[a], blk[b], Mat3::Identity() * ((w * c[a]) * c[b]));
-        continue;
-      }
-      const std::array<Mat3, 3> C = {R / pb_.l, -(Mat3::Identity() + R) / pb_.l, Mat3::Identity() / pb_.l};
+      // d_i = C_0 p_{i-1} + C_1 p_i + C_2 p_{i+1}, C = {R, -(I + R), I} / l. For a straight wire
+      // (R = I) the blocks are multiples of the identity and the products reduce to scalings (the
+      // same values: the terms they drop are exact zeros).
+      const bool straight = !pb_.shaped;
+      const std::array<double, 3> c = {1.0 / pb_.l, -2.0 / pb_.l, 1.0 / pb_.l};
+      std::array<Mat3, 3> C;
+      if (!straight) C = {R / pb_.l, -(Mat3::Identity() + R) / pb_.l, Mat3::Identity() / pb_.l};
       for (int a = 0; a < 3; ++a) {
         if (blk[a] < 0) continue;
-        grad_[blk[a]] += C[a].transpose() * gd;
-        for (int c = a; c < 3; ++c)
-          if (blk[c] >= 0) addH(blk[a], blk[c], C[a].transpose() * M * C[c]);
+        grad_[blk[a]] += straight ? Vec3(c[a] * gd) : Vec3(C[a].transpose() * gd);
+        for (int b = a; b < 3; ++b)
+          if (blk[b] >= 0) addH(blk[a], blk[b], straight ? Mat3((c[a] * M) * c[b]) : Mat3(C[a].transpose() * M * C[b]));
       }
       // Curvature of the bend constraint (convex), weighted by its multiplier.
-      if (bend_curvature) {
+      if (bend_curvature)
         for (int a = 0; a < 3; ++a)
-          for (int c = a; c < 3; ++c)
-            if (blk[a] >= 0 && blk[c] >= 0) addH(blk[a], blk[c], w * C[a].transpose() * C[c]);
-      }
+          for (int b = a; b < 3; ++b)
+            if (blk[a] >= 0 && blk[b] >= 0)
+              addH(blk[a], blk[b],
+                   straight ? Mat3(Mat3::Identity() * ((w * c[a]) * c[b])) : Mat3(w * C[a].transpose() * C[b]));
     }
     // Length constraints: their curvature nu / l under tension and under compression. Dropping
     // the compressed ones (a psd model) makes Newton linearly convergent on a wire pushed along a
