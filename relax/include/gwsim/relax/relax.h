@@ -101,9 +101,9 @@
 // factorisation, and no step would be admissible).
 //
 // Wall queries (values, gradients and the contact Hessians) go through one WallNeighbourhood per
-// free segment (WallDistance::gather), re-centred
-// on the segment's midpoint when it no longer covers both ends: a centerline tube then scans the
-// few capsules that can be nearest there instead of its global grid (same answers, bit for bit).
+// free segment (WallDistance::gather), re-centred on the segment's midpoint when it no longer
+// covers both ends: a centerline tube then scans the few capsules that can be nearest there
+// instead of searching its whole hierarchy (same answers, bit for bit).
 //
 // HomeSpringParameters: this solver uses home_spring_stiffness (k_h), max_iterations and
 // tolerance_mm (the step tolerance). damping and time_step_s belong to an explicit (dynamic)
