@@ -9,7 +9,7 @@ namespace gwsim::relax::detail {
 
 KktSystem::KktSystem(int size, std::vector<std::pair<int, int>> entries) : size_(size) {
   // Column-major, rows ascending: the CSC order CHOLMOD wants. Bucketed by column, then each
-  // column's few rows in order (a general sort of the whole list cost 2% of a 50-segment
+  // column's few rows sorted (a general sort of the whole list cost 2% of a 50-segment
   // relaxation, which builds two of these).
   std::vector<std::size_t> start(static_cast<std::size_t>(size) + 1, 0);
   for (auto& e : entries) {
@@ -25,8 +25,7 @@ KktSystem::KktSystem(int size, std::vector<std::pair<int, int>> entries) : size_
   for (int c = 0; c < size; ++c) {
     const auto first = by_column.begin() + static_cast<std::ptrdiff_t>(start[c]);
     const auto last = by_column.begin() + static_cast<std::ptrdiff_t>(start[c + 1]);
-    for (auto i = first; i != last; ++i)
-      for (auto j = i; j != first && j->first < (j - 1)->first; --j) std::iter_swap(j, j - 1);
+    std::sort(first, last);  // one column: by row
   }
   by_column.erase(std::unique(by_column.begin(), by_column.end()), by_column.end());
   entries.swap(by_column);
