@@ -155,7 +155,9 @@ void relax_gwsim(benchmark::State& state, const std::string& name) {
   relax::RelaxResult res;
   for (auto _ : state) {
     res = relax::relax(f.wire, *f.wall);
-    benchmark::DoNotOptimize(res.energy_after_nmm);
+    // The whole result ("+m"): on a lone double GCC 12's "+m,r" form writes garbage back into it
+    // (google/benchmark#903), which the counters below would read.
+    benchmark::DoNotOptimize(res);
   }
   state.counters["E0"] = res.energy_before_nmm;
   state.counters["E"] = res.energy_after_nmm;
@@ -175,10 +177,9 @@ void relax_ipopt(benchmark::State& state, const std::string& name) {
   relax::ipopt_reference::Result res;
   for (auto _ : state) {
     res = relax::ipopt_reference::solve(f.wire, *f.wall);
-    benchmark::DoNotOptimize(res.energy_nmm);
+    benchmark::DoNotOptimize(res);  // not res.energy_nmm: see relax_gwsim
   }
-  // From the wire (res.energy_nmm read back as garbage here, copied out of solve(); not chased).
-  state.counters["E"] = relax::relaxation_energy(res.wire);
+  state.counters["E"] = res.energy_nmm;
   state.counters["it"] = res.iterations;
   state.counters["viol_mm"] = relax::max_wall_violation_mm(res.wire, *f.wall);
   state.counters["solved"] = res.solved ? 1 : 0;
