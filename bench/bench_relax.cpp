@@ -22,7 +22,9 @@
 // BM_WallQuery/<fixture>: one exact WallDistance::evaluate (value and gradient) at the points a
 // relaxation of the 500-segment wire visits (joints and midpoints, 0.3 mm jitter).
 // MeshWallDistance fills its candidate grid as it is queried: the first relaxation on a wall pays
-// for the cells it visits, later ones reuse them (google-benchmark repeats the same wall).
+// for the cells it visits, later ones reuse them. The timed runs (gwsim and IPOPT alike) follow
+// an untimed one of their own on the shared wall, so that they see warm caches whatever ran
+// before; cold_ms is one gwsim relaxation on a new wall (the cost of a first relaxation).
 
 #include <gwsim/relax/relax.h>
 #include <gwsim/selection/route.h>
@@ -37,6 +39,7 @@
 
 #include <benchmark/benchmark.h>
 
+#include <chrono>
 #include <cmath>
 #include <filesystem>
 #include <functional>
@@ -55,6 +58,8 @@ Vector3d helix(double t) { return {kHelixRadius * std::cos(t), kHelixRadius * st
 
 struct Fixture {
   std::shared_ptr<const relax::WallDistance> wall;
+  // A new wall of the same vessel, with empty caches (the cold_ms counter).
+  std::function<std::shared_ptr<const relax::WallDistance>()> fresh_wall;
   navigation::Guidewire wire;
   std::string missing;  // non-empty: the shared data this fixture needs is absent
 };
@@ -69,7 +74,9 @@ Fixture helix_fixture(int segments) {
   }
   segmentation::TubeModel tube{{b}};
   Fixture f;
-  f.wall = std::make_shared<relax::CenterlineWallDistance>(tube.centerline());
+  const Centerline cl = tube.centerline();
+  f.fresh_wall = [cl] { return std::make_shared<relax::CenterlineWallDistance>(cl); };
+  f.wall = f.fresh_wall();
   const navigation::WireProperties p = relax::fixtures::test_wire(segments, 1e-6, 1000);
   f.wire = relax::fixtures::wire_along(p, [speed](double s) {
     const double t = s / speed;
@@ -108,6 +115,7 @@ Fixture route_fixture(const std::string& name, int segments) {
     static const Centerline cl = segmentation::paper_phantom().centerline();
     static const auto wall = std::make_shared<relax::CenterlineWallDistance>(cl);
     f.wall = wall;
+    f.fresh_wall = [] { return std::make_shared<relax::CenterlineWallDistance>(cl); };
     f.wire = wire_on_route(longest_route(cl), segments);
     return f;
   }
@@ -123,15 +131,18 @@ Fixture route_fixture(const std::string& name, int segments) {
     return geometry::read_centerline(centerline, o);
   }();
   if (name == "vmtk") {
-    static const auto wall = [&] {
+    static const TriangleMesh mesh = [&] {
       geometry::MeshReadOptions o;
       o.file_frame = geometry::Frame::RAS;
-      return std::make_shared<relax::MeshWallDistance>(geometry::read_mesh(surface, o), relax::MeshSign::FaceNormals);
+      return geometry::read_mesh(surface, o);
     }();
+    f.fresh_wall = [] { return std::make_shared<relax::MeshWallDistance>(mesh, relax::MeshSign::FaceNormals); };
+    static const auto wall = f.fresh_wall();
     f.wall = wall;
   } else {
     static const auto wall = std::make_shared<relax::CenterlineWallDistance>(cl);
     f.wall = wall;
+    f.fresh_wall = [] { return std::make_shared<relax::CenterlineWallDistance>(cl); };
   }
   f.wire = wire_on_route(longest_route(cl), segments);
   return f;
@@ -152,13 +163,21 @@ void relax_gwsim(benchmark::State& state, const std::string& name) {
     state.SkipWithError(f.missing.c_str());
     return;
   }
-  relax::RelaxResult res;
+  // Cold: one relaxation on a new wall (a mesh wall fills its candidate cells on first use).
+  // Then one untimed on the shared wall, so that the timed runs all see the same warm caches
+  // whichever benchmarks ran before (IPOPT's likewise).
+  const auto fresh = f.fresh_wall();
+  const auto t0 = std::chrono::steady_clock::now();
+  relax::RelaxResult res = relax::relax(f.wire, *fresh);
+  const double cold_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  res = relax::relax(f.wire, *f.wall);
   for (auto _ : state) {
     res = relax::relax(f.wire, *f.wall);
     // The whole result ("+m"): on a lone double GCC 12's "+m,r" form writes garbage back into it
     // (google/benchmark#903), which the counters below would read.
     benchmark::DoNotOptimize(res);
   }
+  state.counters["cold_ms"] = cold_ms;
   state.counters["E0"] = res.energy_before_nmm;
   state.counters["E"] = res.energy_after_nmm;
   state.counters["it"] = res.iterations;
@@ -174,7 +193,7 @@ void relax_ipopt(benchmark::State& state, const std::string& name) {
     state.SkipWithError(f.missing.c_str());
     return;
   }
-  relax::ipopt_reference::Result res;
+  relax::ipopt_reference::Result res = relax::ipopt_reference::solve(f.wire, *f.wall);  // warm caches (above)
   for (auto _ : state) {
     res = relax::ipopt_reference::solve(f.wire, *f.wall);
     benchmark::DoNotOptimize(res);  // not res.energy_nmm: see relax_gwsim
