@@ -460,7 +460,7 @@ class Solver {
         for (int x = 0; x < 3; ++x) e.emplace_back(kBlock * c + x, col);
     }
     kkt_ = std::make_unique<detail::KktSystem>(size_, e);
-    kkt_projection_ = std::make_unique<detail::KktSystem>(size_, std::move(e));
+    pattern_ = std::move(e);  // the projection's system, built on its first use (most relaxations never project)
     // The 3x3 position blocks' slots, (b - d, b) at b * 3 + d: assembly adds to them directly.
     block_slots_.assign(static_cast<std::size_t>(3 * n), {});
     for (int b = 0; b < n; ++b)
@@ -1215,6 +1215,7 @@ class Solver {
   bool project(const std::vector<Vec3>& P, const WallState& ws, double alpha, double ftb, std::vector<Vec3>& T,
                ExactState& es_t, WallState& ws_t) {
     const int n = pb_.n, f = pb_.f;
+    if (!kkt_projection_) kkt_projection_ = std::make_unique<detail::KktSystem>(size_, pattern_);
     kkt_projection_->copy_values_from(*kkt_);
     std::vector<double> rhs(size_, 0.0);
     bool any = false;
@@ -1355,6 +1356,7 @@ class Solver {
   double energy_tol_;
   int size_ = 0;
   std::unique_ptr<detail::KktSystem> kkt_, kkt_projection_;
+  std::vector<std::pair<int, int>> pattern_;  // of both
   std::vector<std::array<int, 9>> block_slots_;  // addH's slots in kkt_ (and kkt_projection_)
   std::array<std::vector<Con>, kKinds> cons_;
   std::array<double, kKinds> nominal_{}, tolerance_{};
