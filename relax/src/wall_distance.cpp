@@ -220,10 +220,25 @@ struct MeshWallDistance::Impl {
     }
     const auto c0 = bin_of(c - Eigen::Vector3d::Constant(radius)), c1 = bin_of(c + Eigen::Vector3d::Constant(radius));
     const double r2 = radius * radius;
+    // Squared distance from c to the slab of bin index i along axis a (0 inside it).
+    auto gap2 = [&](int a, long i) {
+      const double lo = bin_origin(a) + static_cast<double>(i) * bin, hi = lo + bin;
+      const double d = c(a) < lo ? lo - c(a) : (c(a) > hi ? c(a) - hi : 0.0);
+      return d * d;
+    };
+    // Only the bins that meet the ball (a face within the radius has a point there, and it is
+    // listed in the bin of that point): about half of the box's on a wide ball.
     for (long z = c0[2]; z <= c1[2]; ++z)
       for (long y = c0[1]; y <= c1[1]; ++y) {
+        const double yz2 = gap2(2, z) + gap2(1, y);
+        if (yz2 > r2) continue;
+        // The x range of this row within the ball.
+        const double half = std::sqrt(r2 - yz2);
+        const long x0 = std::max(c0[0], bin_of(Eigen::Vector3d(c.x() - half, c.y(), c.z()))[0]);
+        const long x1 = std::min(c1[0], bin_of(Eigen::Vector3d(c.x() + half, c.y(), c.z()))[0]);
+        if (x0 > x1) continue;
         const std::uint32_t row = bin_index(0, y, z);
-        for (std::uint32_t k = bin_start[row + c0[0]]; k < bin_start[row + c1[0] + 1]; ++k) {
+        for (std::uint32_t k = bin_start[row + x0]; k < bin_start[row + x1 + 1]; ++k) {
           const int f = bin_faces[k];
           const std::size_t fi = static_cast<std::size_t>(f);
           if (stamp[fi] == gather_id) continue;
