@@ -211,7 +211,7 @@ struct MeshWallDistance::Impl {
   }
 
   // The non-degenerate faces within `radius` of c with their distances (into `gathered`), from
-  // the bins that meet the ball's box (clipped to the binning, outside which no face lies).
+  // the bins that meet the ball (clipped to the binning, outside which no face lies).
   void gather_faces(const Eigen::Vector3d& c, double radius) const {
     gathered.clear();
     if (++gather_id == 0) {
@@ -226,8 +226,8 @@ struct MeshWallDistance::Impl {
       const double d = c(a) < lo ? lo - c(a) : (c(a) > hi ? c(a) - hi : 0.0);
       return d * d;
     };
-    // Only the bins that meet the ball (a face within the radius has a point there, and it is
-    // listed in the bin of that point): about half of the box's on a wide ball.
+    // Only the bins that meet the ball, not all of its box (a face within the radius has a point
+    // there, and it is listed in the bin of that point): about half of them on a wide ball.
     for (long z = c0[2]; z <= c1[2]; ++z)
       for (long y = c0[1]; y <= c1[1]; ++y) {
         const double yz2 = gap2(2, z) + gap2(1, y);
