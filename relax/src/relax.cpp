@@ -1026,14 +1026,17 @@ class Solver {
     return std::max(dual / (h_scale_ * pb_.l), compl_err / e_scale_);
   }
 
-  void addH(int ba, int bb, const Mat3& M) {
+  void addH(int ba, int bb, const Mat3& M) { add_block(*kkt_, ba, bb, M); }
+  // Block (ba, bb) of the positions += M in `K`, kkt_ or kkt_projection_ (the same pattern, so
+  // the same slots).
+  void add_block(detail::KktSystem& K, int ba, int bb, const Mat3& M) {
     if (ba < 0 || bb < 0) return;
     if (ba > bb) {
-      addH(bb, ba, M.transpose());
+      add_block(K, bb, ba, M.transpose());
       return;
     }
     const auto& slots = block_slots_[static_cast<std::size_t>(3 * bb + (bb - ba))];
-    double* values = kkt_->values();
+    double* values = K.values();
     for (int x = 0; x < 3; ++x)
       for (int y = 0; y < 3; ++y) {
         if (ba == bb && x > y) continue;
@@ -1056,8 +1059,7 @@ class Solver {
       const Mat3 M = 2 * g1 * Mat3::Identity() + 4 * g2 * d * d.transpose();
       const Vec3 gd = 2 * g1 * d;
       const std::array<int, 3> blk = {block_of(i - 1), block_of(i), block_of(i + 1)};
-      const int tb = block_of(i + 1);
-      const Con& ct = cons_[kT][tb];
+      const Con& ct = cons_[kT][blk[2]];  // the bend at joint i belongs to the block of p_{i+1}
       const bool bend_curvature = ct.present && !ct.penalty && ct.z > 0;
       const double w = ct.z * 2 * pb_.s_theta;
       // d_i = C_0 p_{i-1} + C_1 p_i + C_2 p_{i+1}, C = {R, -(I + R), I} / l. For a straight wire
@@ -1225,16 +1227,7 @@ class Solver {
         const int bq = b - 2 + q;
         if (bq < 0) continue;
         for (int x = 0; x < 3; ++x) rhs[kBlock * bq + x] -= W * excess * a[q](x);
-        for (int q2 = q; q2 < 3; ++q2) {
-          const int bq2 = b - 2 + q2;
-          if (bq2 < 0) continue;
-          const Mat3 M = W * a[q] * a[q2].transpose();
-          for (int x = 0; x < 3; ++x)
-            for (int y = 0; y < 3; ++y) {
-              if (bq == bq2 && x > y) continue;
-              kkt_projection_->at(kBlock * bq + x, kBlock * bq2 + y) += M(x, y);
-            }
-        }
+        for (int q2 = q; q2 < 3; ++q2) add_block(*kkt_projection_, bq, b - 2 + q2, W * a[q] * a[q2].transpose());
       }
       any = true;
     };
@@ -1357,7 +1350,7 @@ class Solver {
   int size_ = 0;
   std::unique_ptr<detail::KktSystem> kkt_, kkt_projection_;
   std::vector<std::pair<int, int>> pattern_;  // of both
-  std::vector<std::array<int, 9>> block_slots_;  // addH's slots in kkt_ (and kkt_projection_)
+  std::vector<std::array<int, 9>> block_slots_;  // add_block's slots, in kkt_ and kkt_projection_ alike
   std::array<std::vector<Con>, kKinds> cons_;
   std::array<double, kKinds> nominal_{}, tolerance_{};
   std::vector<double> seg_bound_;
