@@ -227,13 +227,13 @@ constexpr double kSlopeBound = 1.5;
 // and its vertex; a segment that a slope bound on those samples cannot keep below `near_level`
 // (wall values above it are near the wall) is sampled at 8 intervals (values and slopes; 16 were
 // no more robust on the reproduce stress grid and twice the cost on the helix) and every
-// rise-to-fall between samples that can matter refined, as the parabola misses creases of the wall (a tube around a polyline has one
-// at every node on the inner side of a bend, a mesh at every edge) and bumps shorter than the
-// segment. Every segment that may come near the wall is searched so: skipping those whose three
-// samples looked convex (a former shortcut) made the search depend on which side of that test a
-// point fell, so a crease found at a trial a hair from the iterate had been missed at the
-// iterate itself, and no step was acceptable (BeamAdapter's coarse mesh: 11 of 147 reproduce
-// runs ended so; 1 with the slope bound below).
+// rise-to-fall between samples that can matter refined, as the parabola misses creases of the
+// wall (a tube around a polyline has one at every node on the inner side of a bend, a mesh at
+// every edge) and bumps shorter than the segment. Every segment that may come near the wall is
+// searched so: skipping those whose three samples looked convex (a former shortcut) made the
+// search depend on which side of that test a point fell, so a crease found at a trial a hair
+// from the iterate had been missed at the iterate itself, and no step was acceptable
+// (BeamAdapter's coarse mesh: 11 of 147 reproduce runs ended so; 1 with the slope bound below).
 // Returns how many interior maxima above the ends it found (0 .. 1 + kExtraCreases): peaks[0]
 // the largest, then further distinct local maxima above `near_level`, highest first (several
 // creases under one segment can all reach the wall). Each peak carries the

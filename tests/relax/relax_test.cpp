@@ -321,7 +321,7 @@ TEST(Relax, CenterlineWallDistanceIsTheTubeUnionAcrossAFork) {
       const Vector3d p = lo + Vector3d(u(rng), u(rng), u(rng)).cwiseProduct(hi - lo);
       EXPECT_NEAR(wall.signed_distance_mm(p), tube.signed_distance(p), 1e-12) << p.transpose();
     }
-    // Far away (beyond the grid's certified range: the sphere hierarchy answers) too, on every side.
+    // Far away too, on every side (the sphere hierarchy answers every query, near or far).
     const Vector3d far = hi + Vector3d(50, -20, 30);
     EXPECT_NEAR(wall.signed_distance_mm(far), tube.signed_distance(far), 1e-12);
     for (int i = 0; i < 2000; ++i) {
