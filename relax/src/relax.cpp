@@ -1193,6 +1193,10 @@ class Solver {
               else v = pb_.s_theta * (chord(pb_, Q, rot_T_[b], j - 1).squaredNorm() - pb_.u_max);
               const double delta = v - (c.v + alpha * lin_change(c, b));  // the linear model's miss
               if (delta == 0) continue;
+              // A segment's value at its frozen parameter is below the maximum the model predicted
+              // once the maximum moves along the segment (it does at a crease, where the maximum
+              // stays on the crease): only a miss towards the wall is real there.
+              if (is_segment_kind(k) && delta < 0) continue;
               for (int q = 0; q < 3; ++q)
                 if (b - 2 + q >= 0)
                   for (int x = 0; x < 3; ++x) rhs[kBlock * (b - 2 + q) + x] -= w * delta * c.a[q](x);
