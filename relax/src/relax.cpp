@@ -535,12 +535,15 @@ class Solver {
         return merit_history.size() > steps ? merit_history[merit_history.size() - 1 - steps] - merit_history.back()
                                             : std::numeric_limits<double>::infinity();
       };
+      // Or by less than ten energy tolerances (crawling at under half a tolerance a step: a contact
+      // stuck on a crease, whose damped steps gain a little each): the next mu, or done at the floor.
       if (feasible && mu_ > mu_min && merit_drop(kStallSteps) <= mu_) decrease_mu();
       // Stagnation at the floor: the last 5 accepted steps together lowered the energy by less than
       // a tenth of the energy tolerance. Contacts that slide over creases of the wall keep the
       // optimality error and the damped steps from ever becoming small, although nothing changes
       // any more.
-      if (feasible && mu_ <= mu_min && merit_drop(5) <= 0.1 * energy_tol_ * es.total()) {
+      if (feasible && mu_ <= mu_min &&
+          (merit_drop(5) <= 0.1 * energy_tol_ * es.total())) {
         status = RelaxStatus::Converged;
         break;
       }
@@ -633,11 +636,24 @@ class Solver {
             if (lin > 0) a_max = std::min(a_max, ftb * c.slack() / lin);
           }
         alpha = a_max;
-        for (int ls = 0; ls < o_.max_line_search_steps; ++ls, alpha *= 0.5) {
+        double next_alpha = 0;  // > 0: the next trial's step instead of half this one
+        for (int ls = 0; ls < o_.max_line_search_steps; ++ls, alpha = next_alpha > 0 ? next_alpha : 0.5 * alpha) {
+          next_alpha = 0;
           make_trial(P, alpha, trial);
           exact_energy(pb_, trial, true, es_t);
           eval_walls(pb_, wall_, trial, ws_t, &frozen_s2_);
           if (!admissible(es_t, ws_t)) {
+            // A constraint that curves towards its bound along the step (one the step approaches,
+            // which the fraction to the boundary stopped short on its tangent) gets there before
+            // its linear model says: shorten the step to where that curvature brings it back,
+            // when that keeps at least half of it. The local correction below would instead kink
+            // the chain at the joint, and the kink's energy fail Armijo (contacts forming joint by
+            // joint along the helix: every such step was halved).
+            const double a_curved = curved_boundary_step(es_t, ws_t, ws, alpha, ftb);
+            if (a_curved >= 0.5 * alpha) {
+              next_alpha = std::min(a_curved, 0.95 * alpha);
+              continue;
+            }
             // A step along curved walls leaves the lumen at second order: bring it back (what the
             // linear model meant) before giving up the step length. First the local correction
             // (no factorisation): the joints that lost more slack than predicted are moved back
@@ -942,6 +958,36 @@ class Solver {
         if (cs.has_hess) cs.hess = psd(wall_.hessian((1 - cs.s_param) * P[j - 1] + cs.s_param * P[j], b));
       }
     }
+  }
+
+  // The step length at which the constraints that the trial at `alpha` (evaluated in es_t, ws_t)
+  // puts on or past their bound come back to the fraction `ftb` of their slack, each modelled
+  // along the step as quadratic in the step length, through its value and slope at the iterate and
+  // its value at the trial; 0 when that model cannot say (no positive root below alpha).
+  double curved_boundary_step(const ExactState& es_t, const WallState& ws_t, const WallState& ws, double alpha,
+                              double ftb) const {
+    double a_min = alpha;
+    auto limit = [&](double v0, double slope, double v_t, double bound) {
+      if (!(v_t >= bound)) return;
+      const double D = ftb * (bound - v0);
+      const double Q = (v_t - v0 - alpha * slope) / (alpha * alpha);
+      const double disc = slope * slope + 4 * Q * D;
+      const double den = slope + std::sqrt(std::max(disc, 0.0));
+      a_min = std::min(a_min, D > 0 && disc >= 0 && den > 0 ? 2 * D / den : 0.0);  // the root of v = bound - (1 - ftb) s
+    };
+    for (int b = 0; b < pb_.n; ++b) {
+      for (int k : {kW, kT}) {
+        const Con& c = cons_[k][b];
+        if (!c.present || c.penalty || (k == kT && pb_.f + b < 1)) continue;
+        limit(c.v, lin_change(c, b), value(k, b, es_t, ws_t), c.bound);
+      }
+      if (seg_ok_[b]) {  // the segment's largest value, whether S models it or not
+        const Con& c = cons_[kS][b];
+        limit(ws.seg_max[b] + pb_.r, c.present && !c.penalty ? lin_change(c, b) : 0.0, ws_t.seg_max[b] + pb_.r,
+              seg_bound_[b]);
+      }
+    }
+    return a_min < alpha ? a_min : 0.0;
   }
 
   // a . dx of constraint (k, b) for the current step.

@@ -65,18 +65,23 @@
 // theirs and moves no joint more than max_step_mm (4 l): every segment of x + alpha dx is first
 // re-laid at length l along its new direction (so a turning stretch of chain moves along arcs,
 // not straight lines), then gets a second-order correction with the same factorisation (the
-// residuals of the strongly weighted constraints at that trial point) and is re-laid again
-// (lengths exact by construction). A trial is admissible only when every free joint,
-// every free segment (its maximum, found as for S, whether S is in the model or not) and every
-// bend is strictly inside its bound; an inadmissible trial (a joint sliding along a curved wall
-// leaves the lumen at second order) is first corrected locally: joint by joint from the fixed
-// end, a joint whose wall value is worse than the linear model predicted is moved on the sphere
-// of radius l around its predecessor along the wall gradient back to the predicted value (no
-// factorisation; lengths stay exact); when a segment's interior maximum is what still reaches past
-// its bound (a crease the step slid over), that pass runs once more, also turning each such
-// segment about its first joint until the peak is back at half the iterate's slack. Only when
-// that trial is still inadmissible is it projected
-// back once or twice (one Newton step on the violated constraints linearised at the trial point,
+// residuals of the strongly weighted constraints at that trial point; a segment constraint's only
+// towards the wall, as its value at the frozen parameter is below the maximum once that moves
+// along a crease) and is re-laid again (lengths exact by construction). A trial is admissible
+// only when every free joint, every free segment (its maximum, found as for S, whether S is in the
+// model or not) and every bend is strictly inside its bound. When the constraints an inadmissible
+// trial puts on or past their bound, each modelled as quadratic in the step length (its value and
+// slope at the iterate, its value at the trial), are back at the fraction to the boundary at a
+// step at least half as long, the next trial takes that step (at most 0.95 of this one): a
+// contact the step approaches curves to its bound before its tangent does. Otherwise (a joint
+// sliding along a curved wall leaves the lumen at second order) the trial is first corrected
+// locally: joint by joint from the fixed end, a joint whose wall value is worse than the linear
+// model predicted is moved on the sphere of radius l around its predecessor along the wall
+// gradient back to the predicted value (no factorisation; lengths stay exact); when a segment's
+// interior maximum is what still reaches past its bound (a crease the step slid over), that pass
+// runs once more, also turning each such segment about its first joint until the peak is back at
+// half the iterate's slack. Only when that trial is still inadmissible is it projected back once
+// or twice (one Newton step on the violated constraints linearised at the trial point,
 // weighted far above the model, refactorised) before the step is halved. Converged when mu is at
 // its floor and the undamped Newton step moves no joint more than the step tolerance, or would
 // lower the energy by less than RelaxOptions::energy_tolerance of it, or the last 5 steps together
