@@ -604,13 +604,18 @@ void CenterlineWallDistance::gather(const Eigen::Vector3d& c, double radius_mm, 
     upper = best.value, seed = best.segment;
   }
   const double pad_bound = 1e-9 * (1 + std::max(std::abs(upper), m.r_max) + radius_mm);
-  std::vector<std::pair<double, int>> kept;
+  // Reused across calls (a relaxation gathers thousands of times); one per thread, as callers
+  // of one wall may be on several.
+  thread_local std::vector<std::pair<double, int>> kept;
   double slope = m.segments[static_cast<std::size_t>(seed)].lipschitz;
   double best_value = 0, limit = 0;
   for (;;) {
     kept.clear();
-    m.segments_below(c, upper + (slope + m.lipschitz_max) * radius_mm + pad_bound,
-                     [&](int i, double f) { kept.emplace_back(f, i); });
+    // Segments above the bound can neither be the nearest at c nor pass the filter below.
+    const double bound = upper + (slope + m.lipschitz_max) * radius_mm + pad_bound;
+    m.segments_below(c, bound, [&](int i, double f) {
+      if (f <= bound) kept.emplace_back(f, i);
+    });
     // The nearest at c (ties: the lower index, as the global search).
     best_value = std::numeric_limits<double>::infinity();
     int best_segment = -1;
