@@ -772,6 +772,9 @@ class Solver {
   }
 
   bool start_feasible() const { return start_feasible_; }
+  // The wall as this solver queries it: through its segments' neighbourhoods (the same answers as
+  // the global search, from the few candidates near the wire).
+  const NearWall& wall() const { return wall_; }
 
   int active_count() const {
     int count = 0;
@@ -1547,6 +1550,7 @@ RelaxResult relax(const navigation::Guidewire& input, const WallDistance& wall, 
   const NearWall near_wall{wall, pb.r + 2.0 * pb.l + 1.0};
   if (pb.n <= 0 || (pb.k == 0.0 && pb.kh == 0.0)) {
     res.status = RelaxStatus::NothingToRelax;
+    res.max_wall_violation_mm = wall_violation_of(pb, near_wall, res.wire.joint_positions_mm);
   } else {
     Solver solver(pb, near_wall, options, max_iter, step_tol);
     res.status = solver.run(P, res.iterations, res.factorizations, res.last_step_mm);
@@ -1563,10 +1567,10 @@ RelaxResult relax(const navigation::Guidewire& input, const WallDistance& wall, 
     if (solver.start_feasible() &&
         navigation::bending_energy(res.wire) + home_spring_energy(res.wire) >= res.energy_before_nmm)
       res.wire = start;
+    res.max_wall_violation_mm = wall_violation_of(pb, solver.wall(), res.wire.joint_positions_mm);
   }
   res.bending_energy_after_nmm = navigation::bending_energy(res.wire);
   res.energy_after_nmm = res.bending_energy_after_nmm + home_spring_energy(res.wire);
-  res.max_wall_violation_mm = wall_violation_of(pb, near_wall, res.wire.joint_positions_mm);
   res.max_angle_violation_rad = std::max(0.0, navigation::max_free_joint_deviation(res.wire) - pb.theta_max);
   res.max_length_error = length_error(res.wire);
   res.time_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
