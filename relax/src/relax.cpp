@@ -535,15 +535,12 @@ class Solver {
         return merit_history.size() > steps ? merit_history[merit_history.size() - 1 - steps] - merit_history.back()
                                             : std::numeric_limits<double>::infinity();
       };
-      // Or by less than ten energy tolerances (crawling at under half a tolerance a step: a contact
-      // stuck on a crease, whose damped steps gain a little each): the next mu, or done at the floor.
       if (feasible && mu_ > mu_min && merit_drop(kStallSteps) <= mu_) decrease_mu();
       // Stagnation at the floor: the last 5 accepted steps together lowered the energy by less than
       // a tenth of the energy tolerance. Contacts that slide over creases of the wall keep the
       // optimality error and the damped steps from ever becoming small, although nothing changes
       // any more.
-      if (feasible && mu_ <= mu_min &&
-          (merit_drop(5) <= 0.1 * energy_tol_ * es.total())) {
+      if (feasible && mu_ <= mu_min && merit_drop(5) <= 0.1 * energy_tol_ * es.total()) {
         status = RelaxStatus::Converged;
         break;
       }
@@ -976,7 +973,8 @@ class Solver {
       const double Q = (v_t - v0 - alpha * slope) / (alpha * alpha);
       const double disc = slope * slope + 4 * Q * D;
       const double den = slope + std::sqrt(std::max(disc, 0.0));
-      a_min = std::min(a_min, D > 0 && disc >= 0 && den > 0 ? 2 * D / den : 0.0);  // the root of v = bound - (1 - ftb) s
+      // The smallest positive root of v0 + a slope + a^2 Q = bound - (1 - ftb) (bound - v0).
+      a_min = std::min(a_min, D > 0 && disc >= 0 && den > 0 ? 2 * D / den : 0.0);
     };
     for (int b = 0; b < pb_.n; ++b) {
       for (int k : {kW, kT}) {
