@@ -976,18 +976,14 @@ class Solver {
       // The smallest positive root of v0 + a slope + a^2 Q = bound - (1 - ftb) (bound - v0).
       a_min = std::min(a_min, D > 0 && disc >= 0 && den > 0 ? 2 * D / den : 0.0);
     };
-    for (int b = 0; b < pb_.n; ++b) {
-      for (int k : {kW, kT}) {
-        const Con& c = cons_[k][b];
-        if (!c.present || c.penalty || (k == kT && pb_.f + b < 1)) continue;
-        limit(c.v, lin_change(c, b), value(k, b, es_t, ws_t), c.bound);
-      }
-      if (seg_ok_[b]) {  // the segment's largest value, whether S models it or not
-        const Con& c = cons_[kS][b];
-        limit(ws.seg_max[b] + pb_.r, c.present && !c.penalty ? lin_change(c, b) : 0.0, ws_t.seg_max[b] + pb_.r,
-              seg_bound_[b]);
-      }
-    }
+    // The bounds admissible() checks; a segment's largest value, whether S models it or not, with
+    // S's slope when it does.
+    for_each_trial_bound(es_t, ws_t, [&](int k, int b, double v_t, double bound) {
+      const Con& c = cons_[k][b];
+      if (k == kS) limit(ws.seg_max[b] + pb_.r, c.present && !c.penalty ? lin_change(c, b) : 0.0, v_t, bound);
+      else limit(c.v, lin_change(c, b), v_t, bound);
+      return true;
+    });
     return a_min < alpha ? a_min : 0.0;
   }
 
@@ -1026,13 +1022,20 @@ class Solver {
 
   // Trial acceptable: every restored segment, joint and bend strictly inside its bound.
   bool admissible(const ExactState& es, const WallState& ws) const {
-    const int n = pb_.n;
-    for (int b = 0; b < n; ++b) {
-      if (seg_ok_[b] && !(ws.seg_max[b] + pb_.r < seg_bound_[b])) return false;
+    return for_each_trial_bound(es, ws, [](int, int, double v, double bound) { return v < bound; });
+  }
+
+  // The bounds a trial (exactly evaluated in es, ws) must keep strictly: fn(kind, block, value,
+  // bound) for each restored segment's largest value (kind kS) and each barrier joint and bend,
+  // segment by segment, until fn returns false (then false).
+  template <class Fn>
+  bool for_each_trial_bound(const ExactState& es, const WallState& ws, Fn&& fn) const {
+    for (int b = 0; b < pb_.n; ++b) {
+      if (seg_ok_[b] && !fn(kS, b, ws.seg_max[b] + pb_.r, seg_bound_[b])) return false;
       for (int k = 0; k < kKinds; ++k) {
         const Con& c = cons_[k][b];
         if (is_segment_kind(k) || c.penalty || (k == kT && pb_.f + b < 1)) continue;
-        if (!(value(k, b, es, ws) < c.bound)) return false;
+        if (!fn(k, b, value(k, b, es, ws), c.bound)) return false;
       }
     }
     return true;
