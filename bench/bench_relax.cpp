@@ -113,9 +113,9 @@ Fixture route_fixture(const std::string& name, int segments) {
   Fixture f;
   if (name == "phantom") {
     static const Centerline cl = segmentation::paper_phantom().centerline();
-    static const auto wall = std::make_shared<relax::CenterlineWallDistance>(cl);
-    f.wall = wall;
     f.fresh_wall = [] { return std::make_shared<relax::CenterlineWallDistance>(cl); };
+    static const auto wall = f.fresh_wall();
+    f.wall = wall;
     f.wire = wire_on_route(longest_route(cl), segments);
     return f;
   }
@@ -140,9 +140,9 @@ Fixture route_fixture(const std::string& name, int segments) {
     static const auto wall = f.fresh_wall();
     f.wall = wall;
   } else {
-    static const auto wall = std::make_shared<relax::CenterlineWallDistance>(cl);
-    f.wall = wall;
     f.fresh_wall = [] { return std::make_shared<relax::CenterlineWallDistance>(cl); };
+    static const auto wall = f.fresh_wall();
+    f.wall = wall;
   }
   f.wire = wire_on_route(longest_route(cl), segments);
   return f;
