@@ -222,10 +222,11 @@ TEST(Reproduce, RealVesselsShowThePapersFindingsWhateverRanBefore) {
       EXPECT_LE(j["relax"]["max_angle_violation_rad"].get<double>(), 1e-6);
       EXPECT_LE(j["relax"]["max_length_error"].get<double>(), 1e-6);
       // Converged, or at most once a case stopped by a line search that found no acceptable step
-      // far down (the faceted BeamAdapter mesh, theta_max 15 deg, l 2 mm: a crease the Newton
-      // model cannot see past, at 12% of the energy, below what the converged runs of earlier
-      // versions reached). A shaped tip at its bend limit in the aorta (theta_max 30 deg, l 3 mm)
-      // once stopped after one step at 94% of its energy.
+      // far down (the faceted BeamAdapter mesh, theta_max 30 deg, l 2 mm, at 5.7% of the energy:
+      // the iterate's largest wall value on one segment is the lower of two peaks 14 um apart,
+      // and every trial finds the higher one past the bound; 15 deg / 2 mm stopped so before
+      // 5df0f46). A shaped tip at its bend limit in the aorta (theta_max 30 deg, l 3 mm) once
+      // stopped after one step at 94% of its energy.
       const std::string status = j["relax"]["status"];
       if (status != "converged") {
         EXPECT_EQ(status, "line_search_failed");
