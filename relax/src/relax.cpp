@@ -234,6 +234,8 @@ constexpr double kSlopeBound = 1.5;
 // search depend on which side of that test a point fell, so a crease found at a trial a hair
 // from the iterate had been missed at the iterate itself, and no step was acceptable
 // (BeamAdapter's coarse mesh: 11 of 147 reproduce runs ended so; 1 with the slope bound below).
+// Intervals that show no rise-to-fall but a crease are halved in search of a hidden one, and a
+// `hint` (a parameter where a trial found a peak) is bracketed on its own (both below).
 // Returns how many interior maxima above the ends it found (0 .. 1 + kExtraCreases): peaks[0]
 // the largest, then further distinct local maxima above `near_level`, highest first (several
 // creases under one segment can all reach the wall). Each peak carries the
@@ -244,6 +246,8 @@ struct Peak {
   Vec3 g = Vec3::Zero();
 };
 constexpr int kExtraCreases = 2;  // creases modelled under one segment besides its largest value
+constexpr double kHintSpacing = 1e-3;  // of the segment: peaks this close are one (hinted searches)
+constexpr int kHiddenDepth = 3;  // halvings of a sample interval searched for a hidden peak
 using Peaks = std::array<Peak, 1 + kExtraCreases>;
 struct Sample {
   double s = 0, d = 0, m = 0;  // parameter, wall value, slope d/ds
@@ -251,7 +255,8 @@ struct Sample {
 };
 
 int interior_max(const NearWall& wall, int segment, const Vec3& p0, const Vec3& p1, double d0, double d1,
-                 const Vec3& g0, const Vec3& g1, double near_level, Peaks& peaks) {
+                 const Vec3& g0, const Vec3& g1, double near_level, Peaks& peaks,
+                 double hint = std::numeric_limits<double>::quiet_NaN()) {
   constexpr int K = 8;
   const Vec3 e = p1 - p0;
   auto at = [&](double s) {
@@ -272,8 +277,13 @@ int interior_max(const NearWall& wall, int segment, const Vec3& p0, const Vec3& 
       if (x.d > best.d) best = {x.s, x.d, x.g};
     }
   }
-  std::array<Peak, K> found{};  // at most one per bracket
+  std::array<Peak, 2 * K> found{};  // the brackets', the hidden ones' (below), the hint's
   int n_found = 0;
+  auto add_found = [&](const Peak& p) {
+    if (p.d > best.d) best = p;
+    if (n_found < static_cast<int>(found.size())) found[n_found++] = p;
+  };
+  double hinted_s = std::numeric_limits<double>::quiet_NaN();
   // Between two samples h apart, a wall value of slope at most L cannot rise above their mean +
   // L h / 2: only a segment that cannot be ruled out so is searched (the halves' bound, not the
   // samples alone: a crease 0.09 mm above the three samples of a 4 mm segment was missed at an
@@ -323,9 +333,57 @@ int interior_max(const NearWall& wall, int segment, const Vec3& p0, const Vec3& 
               [](const Bracket& a, const Bracket& b) { return a.upper > b.upper || (a.upper == b.upper && a.k < b.k); });
     for (int i = 0; i < count; ++i) {
       if (!(brackets[i].upper > near_level)) break;
-      const Peak p = refine(v[brackets[i].k], v[brackets[i].k + 1]);
-      if (p.d > best.d) best = p;
-      found[n_found++] = p;
+      add_found(refine(v[brackets[i].k], v[brackets[i].k + 1]));
+    }
+    // An interval without a rise-to-fall can hide a peak too, where the value falls and rises
+    // again between its ends (on the generated phantom's mesh a peak 4 um past the wall lay
+    // between two samples 0.44 mm apart that both rose, and the relaxed wire stayed there). Its
+    // ends then cannot be those of one convex piece: one end's value lies below the other end's
+    // tangent (a crease of a tube, where capsules meet; the curved distance to a mesh's edges).
+    // Such an interval that can come near the wall is halved, at most kHiddenDepth times, and
+    // every rise-to-fall that shows refined.
+    struct Span {
+      Sample lo, hi;
+      int depth;
+    };
+    std::array<Span, 2 * kHiddenDepth + 2> stack{};
+    auto creased = [](const Sample& lo, const Sample& hi) {
+      const double w = hi.s - lo.s, tol = 1e-12 + 1e-9 * (std::abs(lo.m) + std::abs(hi.m)) * w;
+      return hi.d < lo.d + lo.m * w - tol || lo.d < hi.d - hi.m * w - tol;
+    };
+    for (int k = 0; k < K; ++k) {
+      if (v[k].m > 0 && v[k + 1].m < 0) continue;  // a bracket, above
+      int top = 0;
+      stack[top++] = {v[k], v[k + 1], kHiddenDepth};
+      while (top > 0) {
+        const Span sp = stack[--top];
+        if (!(0.5 * (sp.lo.d + sp.hi.d + L * (sp.hi.s - sp.lo.s)) > near_level)) continue;
+        if (sp.depth < kHiddenDepth && sp.lo.m > 0 && sp.hi.m < 0) {
+          add_found(refine(sp.lo, sp.hi));
+          continue;
+        }
+        if (sp.depth == 0 || !creased(sp.lo, sp.hi)) continue;
+        const Sample x = at(0.5 * (sp.lo.s + sp.hi.s));
+        if (x.d > best.d) best = {x.s, x.d, x.g};
+        stack[top++] = {x, sp.hi, sp.depth - 1};
+        stack[top++] = {sp.lo, x, sp.depth - 1};
+      }
+    }
+    // No sample above the largest value found (a peak near it was missed: it is at least that).
+    for (int k = 1; k < K; ++k)
+      if (v[k].d > best.d) best = {v[k].s, v[k].d, v[k].g};
+    // A peak that a trial found at `hint`, where the samples above may bracket it together with a
+    // nearby lower one and refine that instead (two creases microns apart under one segment of a
+    // faceted mesh): bracketed on its own, as narrowly as its slopes allow.
+    if (hint > 0 && hint < 1) {
+      for (const double w : {1e-3, 4e-3, 0.5 / K}) {
+        const Sample lo = hint - w > 0 ? at(hint - w) : first, hi = hint + w < 1 ? at(hint + w) : last;
+        if (!(lo.m > 0 && hi.m < 0)) continue;
+        const Peak p = refine(lo, hi);
+        add_found(p);
+        hinted_s = p.s;
+        break;
+      }
     }
   }
   const double ends = std::max(d0, d1);
@@ -338,14 +396,18 @@ int interior_max(const NearWall& wall, int segment, const Vec3& p0, const Vec3& 
     const Peak& p = found[i];
     if (!(p.d > ends && p.d > near_level) || p.s <= 0.0 || p.s >= 1.0) continue;
     bool distinct = true;
-    for (int j = 0; j < out; ++j) distinct = distinct && std::abs(p.s - peaks[j].s) > 1.0 / K;
+    for (int j = 0; j < out; ++j) {
+      // The hinted peak is told apart from its neighbours by a finer spacing (it was found on its own).
+      const double apart = p.s == hinted_s || peaks[j].s == hinted_s ? kHintSpacing : 1.0 / K;
+      distinct = distinct && std::abs(p.s - peaks[j].s) > apart;
+    }
     if (distinct) peaks[out++] = p;
   }
   return out;
 }
 
 void eval_walls(const Problem& pb, const NearWall& wall, const std::vector<Vec3>& P, WallState& ws,
-                const std::vector<double>* frozen_s2 = nullptr) {
+                const std::vector<double>* frozen_s2 = nullptr, const std::vector<double>* hints = nullptr) {
   const int n = pb.n, f = pb.f;
   ws.joint_d.resize(n + 1);
   ws.joint_g.resize(n + 1);
@@ -368,7 +430,8 @@ void eval_walls(const Problem& pb, const NearWall& wall, const std::vector<Vec3>
     const Vec3 e = P[f + a + 1] - p0;
     ws.seg_max[a] = std::max(d0, d1);
     Peaks peaks;
-    const int found = interior_max(wall, a, p0, P[f + a + 1], d0, d1, ws.joint_g[a], ws.joint_g[a + 1], near_level, peaks);
+    const int found = interior_max(wall, a, p0, P[f + a + 1], d0, d1, ws.joint_g[a], ws.joint_g[a + 1], near_level, peaks,
+                                   hints != nullptr ? (*hints)[a] : std::numeric_limits<double>::quiet_NaN());
     if (found >= 1) {
       ws.seg_interior[a] = 1;
       ws.seg_s[a] = peaks[0].s;
@@ -435,6 +498,7 @@ struct Con {
 // more often; 0.75 to 1.5 measured the same on the bench).
 constexpr double kHoodRadius = 1.0;  // segment lengths
 constexpr std::size_t kStallSteps = 20;
+constexpr int kMaxRemodels = 4;  // per iterate (remodel_unseen_peak)
 constexpr int kRestoreSteps = 100;
 
 class Solver {
@@ -489,6 +553,7 @@ class Solver {
     WallState ws, ws_t;
     exact_energy(pb_, P, true, es);
     frozen_s2_.assign(kExtraCreases * pb_.n, std::numeric_limits<double>::quiet_NaN());
+    hints_.assign(pb_.n, std::numeric_limits<double>::quiet_NaN());
     eval_walls(pb_, wall_, P, ws);
     init_bounds(P, es, ws);
     mu_ = 1e-4 * e_scale_;
@@ -515,6 +580,7 @@ class Solver {
     double best_energy = start_feasible_ ? es.total() : std::numeric_limits<double>::infinity();
     std::vector<double> z_plus(static_cast<std::size_t>(kKinds * n), 0.0);
     std::vector<double> merit_history;  // barrier merit after each accepted step at the current mu
+    int remodels = 0;  // of this iterate (remodel_unseen_peak)
     while (iterations < max_iter_) {
       build_constraints(P, es, ws);
       const bool feasible = all_ok();
@@ -555,7 +621,7 @@ class Solver {
         }
       }
       double phi = 0;
-      bool accepted = false, converged = false;
+      bool accepted = false, converged = false, remodel = false;
       double alpha = 0;
       bool undamped_tried = false;
       for (int retry = 0; retry < 6 && !accepted && !converged; ++retry) {
@@ -634,12 +700,28 @@ class Solver {
           }
         alpha = a_max;
         double next_alpha = 0;  // > 0: the next trial's step instead of half this one
+        remodel = false;
         for (int ls = 0; ls < o_.max_line_search_steps; ++ls, alpha = next_alpha > 0 ? next_alpha : 0.5 * alpha) {
           next_alpha = 0;
           make_trial(P, alpha, trial);
           exact_energy(pb_, trial, true, es_t);
-          eval_walls(pb_, wall_, trial, ws_t, &frozen_s2_);
+          eval_walls(pb_, wall_, trial, ws_t, &frozen_s2_, &hints_);
           if (!admissible(es_t, ws_t)) {
+            if (debug_)
+              for_each_trial_bound(es_t, ws_t, [&](int k, int b, double v, double bound) {
+                if (v < bound) return true;
+                std::fprintf(stderr, "  trial %d alpha %.3g: kind %d block %d %.3g past its bound (peak at %.6f; iterate %.6f)\n",
+                             ls, alpha, k, b, v - bound, k == kS ? ws_t.seg_s[b] : -1.0, ws.seg_s[b]);
+                return false;
+              });
+            // A segment peak the iterate's model does not have: the iterate may have it too,
+            // missed by its samples; then the model is wrong, not the step (every shorter trial
+            // finds it past the bound as well).
+            if (remodels < kMaxRemodels && remodel_unseen_peak(P, ws, ws_t)) {
+              ++remodels;
+              remodel = true;
+              break;
+            }
             // A constraint that curves towards its bound along the step (one the step approaches,
             // which the fraction to the boundary stopped short on its tangent) gets there before
             // its linear model says: shorten the step to where that curvature brings it back,
@@ -658,7 +740,7 @@ class Solver {
             auto local_correction = [&](const WallState* failed) {
               follow_wall(trial, alpha, local_, failed != nullptr ? &ws : nullptr, failed);
               exact_energy(pb_, local_, true, es_l_);
-              eval_walls(pb_, wall_, local_, ws_l_, &frozen_s2_);
+              eval_walls(pb_, wall_, local_, ws_l_, &frozen_s2_, &hints_);
               if (!admissible(es_l_, ws_l_)) return false;
               trial.swap(local_);
               std::swap(es_t, es_l_);
@@ -690,6 +772,7 @@ class Solver {
             break;
           }
         }
+        if (remodel) break;
         if (accepted) {
           // Multipliers: z+ = w a.dx + mu / s, stepped with the fraction to the boundary.
           double a_z = 1.0;
@@ -726,6 +809,10 @@ class Solver {
           tau = std::max(tau * 100, 1e-6 * h_scale_);
         }
       }
+      if (remodel) {
+        if (debug_) std::fprintf(stderr, "remodel at it %d\n", iterations);
+        continue;  // the same iterate, its constraints built again with the peak found
+      }
       if (debug_)
         std::fprintf(stderr, "it %d E %.12g mu %.3g step %.3g alpha %.3g tau %.3g acc %d feas %d err %.3g slope %.3g\n", iterations,
                      es.total(), mu_ / e_scale_, last_step, alpha, tau, accepted ? 1 : 0, feasible ? 1 : 0,
@@ -742,6 +829,7 @@ class Solver {
       std::swap(es, es_t);
       std::swap(ws, ws_t);
       ++iterations;
+      remodels = 0;
       update_modes(es, ws);
       if (all_ok() && es.total() < best_energy) {
         best_energy = es.total();
@@ -772,6 +860,9 @@ class Solver {
   // The wall as this solver queries it: through its segments' neighbourhoods (the same answers as
   // the global search, from the few candidates near the wire).
   const NearWall& wall() const { return wall_; }
+  // Where trials found segment peaks that the samples had missed (what the wall violation of the
+  // result must look at too).
+  const std::vector<double>& hints() const { return hints_; }
 
   int active_count() const {
     int count = 0;
@@ -1212,48 +1303,46 @@ class Solver {
     std::vector<Vec3> T;
     reproject(Q, T);
     Q.swap(T);
+    // One correction: once the trial is re-laid its lengths are exact to rounding, so only the
+    // strongly weighted constraints that miss their linear model call for a solve (a second
+    // round for the residual lengths alone corrected them by 1e-16 l, at one solve per trial).
     if (o_.second_order_correction) {
-      for (int round = 0; round < 2; ++round) {
-        std::vector<double> rhs(size_, 0.0);
-        bool any = false;
+      std::vector<double> rhs(size_, 0.0);
+      for (int b = 0; b < n; ++b) {
+        const int j = f + 1 + b;
+        rhs[kBlock * b + 3] = -((Q[j] - Q[j - 1]).squaredNorm() - pb_.l * pb_.l) / (2 * pb_.l);
+      }
+      bool any = false;
+      const double w_min = 1e-2 * h_scale_;
+      // A shaped tip's bend limit is on |theta - rest| in joint-angle space, which the chord
+      // form (the angle to the rest direction) matches only to first order: the miss is
+      // measured on the exact value, else the correction would chase the difference of the
+      // two even at a zero step (and no step is acceptable).
+      if (pb_.shaped) exact_energy(pb_, Q, false, es_soc_);
+      for (int k = 0; k < kKinds; ++k)
         for (int b = 0; b < n; ++b) {
+          const Con& c = cons_[k][b];
+          if (!c.present) continue;
+          const double w = c.penalty ? rho_ : c.z / c.slack();
+          if (w < w_min) continue;
           const int j = f + 1 + b;
-          const double c = ((Q[j] - Q[j - 1]).squaredNorm() - pb_.l * pb_.l) / (2 * pb_.l);
-          rhs[kBlock * b + 3] = -c;
-          any = any || c != 0;
+          double v;
+          if (k == kW) v = wall_.evaluate(Q[j], nullptr, b) + pb_.r;
+          else if (is_segment_kind(k)) v = wall_.evaluate((1 - c.s_param) * Q[j - 1] + c.s_param * Q[j], nullptr, b) + pb_.r;
+          else if (pb_.shaped) v = bend_value(b, es_soc_);
+          else v = pb_.s_theta * (chord(pb_, Q, rot_T_[b], j - 1).squaredNorm() - pb_.u_max);
+          const double delta = v - (c.v + alpha * lin_change(c, b));  // the linear model's miss
+          if (delta == 0) continue;
+          // A segment's value at its frozen parameter is below the maximum the model predicted
+          // once the maximum moves along the segment (it does at a crease, where the maximum
+          // stays on the crease): only a miss towards the wall is real there.
+          if (is_segment_kind(k) && delta < 0) continue;
+          for (int q = 0; q < 3; ++q)
+            if (b - 2 + q >= 0)
+              for (int x = 0; x < 3; ++x) rhs[kBlock * (b - 2 + q) + x] -= w * delta * c.a[q](x);
+          any = true;
         }
-        if (round == 0) {
-          const double w_min = 1e-2 * h_scale_;
-          // A shaped tip's bend limit is on |theta - rest| in joint-angle space, which the chord
-          // form (the angle to the rest direction) matches only to first order: the miss is
-          // measured on the exact value, else the correction would chase the difference of the
-          // two even at a zero step (and no step is acceptable).
-          if (pb_.shaped) exact_energy(pb_, Q, false, es_soc_);
-          for (int k = 0; k < kKinds; ++k)
-            for (int b = 0; b < n; ++b) {
-              const Con& c = cons_[k][b];
-              if (!c.present) continue;
-              const double w = c.penalty ? rho_ : c.z / c.slack();
-              if (w < w_min) continue;
-              const int j = f + 1 + b;
-              double v;
-              if (k == kW) v = wall_.evaluate(Q[j], nullptr, b) + pb_.r;
-              else if (is_segment_kind(k)) v = wall_.evaluate((1 - c.s_param) * Q[j - 1] + c.s_param * Q[j], nullptr, b) + pb_.r;
-              else if (pb_.shaped) v = bend_value(b, es_soc_);
-              else v = pb_.s_theta * (chord(pb_, Q, rot_T_[b], j - 1).squaredNorm() - pb_.u_max);
-              const double delta = v - (c.v + alpha * lin_change(c, b));  // the linear model's miss
-              if (delta == 0) continue;
-              // A segment's value at its frozen parameter is below the maximum the model predicted
-              // once the maximum moves along the segment (it does at a crease, where the maximum
-              // stays on the crease): only a miss towards the wall is real there.
-              if (is_segment_kind(k) && delta < 0) continue;
-              for (int q = 0; q < 3; ++q)
-                if (b - 2 + q >= 0)
-                  for (int x = 0; x < 3; ++x) rhs[kBlock * (b - 2 + q) + x] -= w * delta * c.a[q](x);
-              any = true;
-            }
-        }
-        if (!any) break;
+      if (any) {
         kkt_->solve(rhs, corr_, shift_, 0);
         for (int b = 0; b < n; ++b) Q[f + 1 + b] += Vec3(corr_[kBlock * b], corr_[kBlock * b + 1], corr_[kBlock * b + 2]);
         reproject(Q, T);
@@ -1327,9 +1416,61 @@ class Solver {
     for (int b = 0; b < n; ++b) Q[f + 1 + b] += Vec3(corr_[kBlock * b], corr_[kBlock * b + 1], corr_[kBlock * b + 2]);
     reproject(Q, T);
     exact_energy(pb_, T, true, es_t);
-    eval_walls(pb_, wall_, T, ws_t, &frozen_s2_);
+    eval_walls(pb_, wall_, T, ws_t, &frozen_s2_, &hints_);
     (void)P;
     return true;
+  }
+
+  // A trial (evaluated in ws_t) put the interior peak of a segment past its bound at a parameter
+  // where the iterate (P, ws) models none: the iterate's segment is searched around that parameter,
+  // and when it has a peak near the wall there that its model lacks, that parameter becomes the
+  // segment's hint and ws is evaluated again (true: the constraints must be built again).
+  bool remodel_unseen_peak(const std::vector<Vec3>& P, WallState& ws, const WallState& ws_t) {
+    const int n = pb_.n, f = pb_.f;
+    const double near_level = -pb_.r - 0.02 * pb_.l;
+    bool changed = false;
+    for (int b = 0; b < n; ++b) {
+      if (!seg_ok_[b] || !ws_t.seg_interior[b] || !(ws_t.seg_d[b] + pb_.r >= seg_bound_[b])) continue;
+      const double s_t = ws_t.seg_s[b];
+      auto modelled = [&](double s) {  // one of the iterate's peaks of the segment
+        if (ws.seg_interior[b] && std::abs(ws.seg_s[b] - s) <= kHintSpacing) return true;
+        for (int x = 0; x < kExtraCreases; ++x)
+          if (ws.seg2_found[x * n + b] && std::abs(ws.seg2_s[x * n + b] - s) <= kHintSpacing) return true;
+        return false;
+      };
+      if (modelled(s_t)) continue;
+      Peaks peaks;
+      const int found = interior_max(wall_, b, P[f + b], P[f + b + 1], ws.joint_d[b], ws.joint_d[b + 1], ws.joint_g[b],
+                                     ws.joint_g[b + 1], near_level, peaks, s_t);
+      // A peak near the wall that the model lacks (one farther from it, which the search reports
+      // when it is the segment's largest, cannot cut a step).
+      bool missed = false;
+      for (int x = 0; x < found; ++x) missed = missed || (peaks[x].d > near_level && !modelled(peaks[x].s));
+      if (!missed) continue;
+      hints_[b] = s_t;  // from now on every evaluation of the segment searches there
+      changed = true;
+      if (debug_)
+        for (int x = 0; x < found; ++x)
+          std::fprintf(stderr, "  remodel segment %d hint %.6f: peak %d at %.6f, %.3g above the iterate's max (at %.6f)\n",
+                       b, s_t, x, peaks[x].s, peaks[x].d - ws.seg_max[b], ws.seg_s[b]);
+    }
+    if (!changed) return false;
+    eval_walls(pb_, wall_, P, ws, nullptr, &hints_);
+    // The missed peak may be on or past the segment's bound: as for a start there (init_bounds),
+    // the bound moves halfway to the tolerance, or the segment is restored by its penalty.
+    for (int b = 0; b < n; ++b) {
+      const double v = ws.seg_max[b] + pb_.r, tol = std::max(seg_bound_[b], tolerance_[kS]);
+      if (!seg_ok_[b] || v < seg_bound_[b]) continue;
+      if (v < tol) seg_bound_[b] = 0.5 * (v + tol);
+      else seg_ok_[b] = 0;
+    }
+    return true;
+  }
+
+  // A segment of `w` whose interior maximum reaches past its bound (the local correction of
+  // joints cannot see it).
+  bool peak_past_bound(const WallState& w, int b) const {
+    return seg_ok_[b] && w.seg_interior[b] && !(w.seg_max[b] + pb_.r < seg_bound_[b]);
   }
 
   // Local wall correction of a trial `T` with exact lengths: joint by joint from the fixed end,
@@ -1339,12 +1480,6 @@ class Solver {
   // along the wall gradient back to the predicted value (1-D Newton, at most 4 wall evaluations).
   // Lengths stay exact; joints not in violation keep their trial position unless a predecessor
   // moved.
-  // A segment of `w` whose interior maximum reaches past its bound (the local correction of
-  // joints cannot see it).
-  bool peak_past_bound(const WallState& w, int b) const {
-    return seg_ok_[b] && w.seg_interior[b] && !(w.seg_max[b] + pb_.r < seg_bound_[b]);
-  }
-
   // With `now` (the iterate's walls) and `failed` (a corrected trial that was still
   // inadmissible): each segment whose peak was past its bound in `failed` is also turned until
   // the point at that peak's parameter is back at half the iterate's slack.
@@ -1409,6 +1544,7 @@ class Solver {
   std::array<double, kKinds> nominal_{}, tolerance_{};
   std::vector<double> seg_bound_;
   std::vector<double> frozen_s2_;  // parameters of the modelled further maxima, x * n + segment (NaN: none)
+  std::vector<double> hints_;      // per segment: where a trial last found a peak the model lacked (NaN: none)
   std::vector<char> seg_ok_;
   std::vector<double> nu_;
   std::vector<Vec3> step_, grad_;
@@ -1484,10 +1620,11 @@ void validate_input(const navigation::Guidewire& wire, const RelaxOptions& o) {
   require(o.max_line_search_steps >= 1, "max_line_search_steps", "must be >= 1");
 }
 
-double wall_violation_of(const Problem& pb, const NearWall& wall, const std::vector<Vec3>& P) {
+double wall_violation_of(const Problem& pb, const NearWall& wall, const std::vector<Vec3>& P,
+                         const std::vector<double>* hints = nullptr) {
   if (pb.n <= 0) return 0.0;
   WallState ws;
-  eval_walls(pb, wall, P, ws);
+  eval_walls(pb, wall, P, ws, nullptr, hints);
   double v = 0;
   for (double m : ws.seg_max) v = std::max(v, m + pb.r);
   return v;
@@ -1568,7 +1705,7 @@ RelaxResult relax(const navigation::Guidewire& input, const WallDistance& wall, 
     if (solver.start_feasible() &&
         navigation::bending_energy(res.wire) + home_spring_energy(res.wire) >= res.energy_before_nmm)
       res.wire = start;
-    res.max_wall_violation_mm = wall_violation_of(pb, solver.wall(), res.wire.joint_positions_mm);
+    res.max_wall_violation_mm = wall_violation_of(pb, solver.wall(), res.wire.joint_positions_mm, &solver.hints());
   }
   res.bending_energy_after_nmm = navigation::bending_energy(res.wire);
   res.energy_after_nmm = res.bending_energy_after_nmm + home_spring_energy(res.wire);

@@ -28,9 +28,12 @@
 //   S  dist(q) + r < b_S, q = the point of segment (p_{j-1}, p_j) nearest the wall, when that
 //      lies strictly inside the segment (1-D search: parabola through s = 0, 1/2, 1 and the
 //      slopes there; wherever a slope bound cannot keep the segment off the wall, 8 samples
-//      with slopes, and every rise-to-fall between
-//      neighbouring samples whose Lipschitz bound can matter refined by the crossing of the
-//      tangents, safeguarded by bisection, to 1e-7 mm). Its gradient is Danskin's: at a crease of
+//      with slopes, and every rise-to-fall between neighbouring samples whose Lipschitz bound can
+//      matter refined by the crossing of the tangents, safeguarded by bisection, to 1e-7 mm;
+//      an interval without one whose ends are not those of one convex piece (one end's value
+//      below the other end's tangent: the value may fall and rise again between them) is halved
+//      up to 3 times and every rise-to-fall that shows refined the same way; and no sample may
+//      lie above the result). Its gradient is Danskin's: at a crease of
 //      the wall (polyline tubes and meshes are made of them) the two one-sided gradients combined
 //      so that the result is stationary along the segment.
 //   S2, S3 the same at up to two further distinct local maxima under the segment that come near
@@ -64,15 +67,24 @@
 // Line search on phi_mu (Armijo), from the largest step that keeps the linearised slacks >= 1% of
 // theirs and moves no joint more than max_step_mm (4 l): every segment of x + alpha dx is first
 // re-laid at length l along its new direction (so a turning stretch of chain moves along arcs,
-// not straight lines), then gets a second-order correction with the same factorisation (the
-// residuals of the strongly weighted constraints at that trial point; a segment constraint's only
-// towards the wall, as its value at the frozen parameter is below the maximum once that moves
-// along a crease) and is re-laid again (lengths exact by construction). A trial is admissible
+// not straight lines), then gets one second-order correction with the same factorisation (the
+// residuals of the strongly weighted constraints at that trial point, none when none misses its
+// linear model; a segment constraint's only towards the wall, as its value at the frozen
+// parameter is below the maximum once that moves along a crease) and is re-laid again (lengths
+// exact by construction). A trial is admissible
 // only when every free joint, every free segment (its maximum, found as for S, whether S is in the
-// model or not) and every bend is strictly inside its bound. When the constraints an inadmissible
-// trial puts on or past their bound, each modelled as quadratic in the step length (its value and
-// slope at the iterate, its value at the trial), are back at the fraction to the boundary at a
-// step at least half as long, the next trial takes that step (at most 0.95 of this one): a
+// model or not) and every bend is strictly inside its bound. When an inadmissible trial has a
+// segment's interior maximum past its bound at a parameter where the iterate models no peak, the
+// iterate's segment is searched once more around that parameter (brackets of 1e-3, 4e-3 and 1/16
+// of the segment): a peak there that takes more than half of the slack the iterate had for the
+// segment is one its samples missed (two creases microns apart under one segment of a faceted
+// mesh: the 8 samples bracket both and refine the lower, and every trial, however short, finds
+// the higher past the bound). The iterate's constraints are then built again with it (at most 4
+// times an iterate), and every later evaluation of that segment searches there too. When the
+// constraints an inadmissible trial puts on or past their bound, each modelled as quadratic in the
+// step length (its value and slope at the iterate, its value at the trial), are back at the
+// fraction to the boundary at a step at least half as long, the next trial takes that step (at
+// most 0.95 of this one): a
 // contact the step approaches curves to its bound before its tangent does. Otherwise (a joint
 // sliding along a curved wall leaves the lumen at second order) the trial is first corrected
 // locally: joint by joint from the fixed end, a joint whose wall value is worse than the linear
