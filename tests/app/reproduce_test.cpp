@@ -99,8 +99,10 @@ TEST(Reproduce, GeneratedPhantomShowsThePapersFindings) {
     EXPECT_LE(after, before);
     EXPECT_LT(after, before);
     EXPECT_LE(j["bending_energy_after_nmm"].get<double>(), j["bending_energy_before_nmm"].get<double>() + 1e-12);
-    // ... and keeps the wire valid: in the lumen, within theta_max, rigid segments.
+    // ... and keeps the wire valid: in the lumen, within theta_max, rigid segments. In the lumen
+    // also as sampled every micrometre: at most the wall tolerance past r (RelaxOptions).
     EXPECT_LE(j["relax"]["max_wall_violation_mm"].get<double>(), 1e-3);
+    EXPECT_LE(j["relax"]["fine_wall_violation_mm"].get<double>(), 1e-5);
     EXPECT_LE(j["relax"]["max_angle_violation_rad"].get<double>(), 1e-6);
     EXPECT_LE(j["relax"]["max_length_error"].get<double>(), 1e-6);
     EXPECT_GT(j["relax"]["iterations"].get<int>(), 0);
@@ -219,14 +221,17 @@ TEST(Reproduce, RealVesselsShowThePapersFindingsWhateverRanBefore) {
       }
       relaxed += before > 1e-9 && moved ? 1 : 0;
       EXPECT_LE(j["relax"]["max_wall_violation_mm"].get<double>(), 1e-3);
+      // Sampled every micrometre, at most the wall tolerance past r: on the faceted BeamAdapter
+      // mesh the relaxed wire once lay 34-113 nm past it (15, 25 and 30 deg at l 2 mm) while the
+      // relaxation reported 0, its largest wall value on one segment the lower of two peaks 14 um
+      // apart.
+      EXPECT_LE(j["relax"]["fine_wall_violation_mm"].get<double>(), 1e-5);
       EXPECT_LE(j["relax"]["max_angle_violation_rad"].get<double>(), 1e-6);
       EXPECT_LE(j["relax"]["max_length_error"].get<double>(), 1e-6);
       // Converged, or at most once a case stopped by a line search that found no acceptable step
-      // far down (the faceted BeamAdapter mesh, theta_max 30 deg, l 2 mm, at 5.7% of the energy:
-      // the iterate's largest wall value on one segment is the lower of two peaks 14 um apart,
-      // and every trial finds the higher one past the bound; 15 deg / 2 mm stopped so before
-      // 5df0f46). A shaped tip at its bend limit in the aorta (theta_max 30 deg, l 3 mm) once
-      // stopped after one step at 94% of its energy.
+      // far down (BeamAdapter at 30 deg / 2 mm did so at 5.7% of its energy while that missed
+      // peak cut every trial; 15 deg / 2 mm before 5df0f46). A shaped tip at its bend limit in
+      // the aorta (theta_max 30 deg, l 3 mm) once stopped after one step at 94% of its energy.
       const std::string status = j["relax"]["status"];
       if (status != "converged") {
         EXPECT_EQ(status, "line_search_failed");
