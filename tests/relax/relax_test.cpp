@@ -420,3 +420,38 @@ TEST(Relax, CenterlineWallDistanceGradientFollowsATaper) {
       EXPECT_GT(g.z(), 0.04);  // narrowing toward +z: the wall comes nearer along +z
     }
 }
+
+// The segment search finds a peak of the wall value that lies between two of its samples which
+// both rise (the value rises, falls and rises again inside one sample interval, as under a wire
+// on a faceted mesh): the reported violation is that peak's. Along x the wall value is
+// min(A, B, D): A a rising line, B a parabola whose valley lies between the samples at x = 0.75
+// and 1 and which rises at 1, D a falling line that takes over just past 1; A meets B at x = 0.8,
+// 1 um past r. Even samples every 1/16 of a segment (0.125 mm) miss it.
+TEST(Relax, ReportedWallViolationFindsAPeakHiddenBetweenSamples) {
+  auto phi = [](double x, double* slope) {
+    const double a = 0.05 * (x - 0.8), b = -0.144 + 10 * (x - 0.92) * (x - 0.92), d = -0.079 - 2 * (x - 1.0);
+    if (a <= b && a <= d) return *slope = 0.05, a;
+    if (b <= d) return *slope = 20 * (x - 0.92), b;
+    return *slope = -2.0, d;
+  };
+  const double r = 0.4, past_mm = 1e-3;
+  const auto wall = relax::CallableWallDistance::from_value_and_gradient([&](const Vector3d& p, Vector3d* g) {
+    double slope = 0;
+    const double v = phi(p.x(), &slope) + 0.5 * (p.y() * p.y() + p.z() * p.z()) - r + past_mm;
+    if (g) *g = Vector3d(slope, p.y(), p.z());
+    return v;
+  });
+  auto props = relax::fixtures::test_wire(3, 1e-6, 100);
+  props.segment_length_mm = 2.0;
+  props.radius_mm = r;
+  // Straight along x from x = -2: segment 0 is held, segment 1 spans x = 0..2 (the peak at s = 0.4,
+  // between the search's samples at s = 0.375 and 0.5).
+  const auto wire = relax::fixtures::wire_along(props, [](double s) { return Vector3d(s - 2.0, 0, 0); });
+  ASSERT_EQ(navigation::first_free_joint(wire), 1);
+  ASSERT_NEAR(wire.joint_positions_mm[1].x(), 0.0, 1e-12);
+  ASSERT_EQ(relax::max_wall_violation_mm(wire, wall, 16), 0.0) << "the samples alone must miss the peak";
+  relax::RelaxOptions o;
+  o.max_iterations = 0;  // the start as it is: what the search reports of it
+  const relax::RelaxResult res = relax::relax(wire, wall, o);
+  EXPECT_NEAR(res.max_wall_violation_mm, past_mm, 1e-7);
+}
