@@ -406,6 +406,9 @@ int interior_max(const NearWall& wall, int segment, const Vec3& p0, const Vec3& 
   return out;
 }
 
+// Wall values above this are near the wall (mm): where a segment's search looks for peaks.
+double near_wall_level(const Problem& pb) { return -pb.r - 0.02 * pb.l; }
+
 void eval_walls(const Problem& pb, const NearWall& wall, const std::vector<Vec3>& P, WallState& ws,
                 const std::vector<double>* frozen_s2 = nullptr, const std::vector<double>* hints = nullptr) {
   const int n = pb.n, f = pb.f;
@@ -421,7 +424,7 @@ void eval_walls(const Problem& pb, const NearWall& wall, const std::vector<Vec3>
   ws.seg2_d.resize(kExtraCreases * n);
   ws.seg2_g.resize(kExtraCreases * n);
   ws.s2_d.assign(kExtraCreases * n, -std::numeric_limits<double>::infinity());
-  const double near_level = -pb.r - 0.02 * pb.l;
+  const double near_level = near_wall_level(pb);
   for (int a = 0; a < n; ++a) wall.prepare(a, P[f + a], P[f + a + 1]);
   for (int a = 0; a <= n; ++a) ws.joint_d[a] = wall.evaluate(P[f + a], &ws.joint_g[a], std::min(a, n - 1));
   for (int a = 0; a < n; ++a) {
@@ -555,7 +558,7 @@ class Solver {
     frozen_s2_.assign(kExtraCreases * pb_.n, std::numeric_limits<double>::quiet_NaN());
     hints_.assign(pb_.n, std::numeric_limits<double>::quiet_NaN());
     eval_walls(pb_, wall_, P, ws);
-    init_bounds(P, es, ws);
+    init_bounds(es, ws);
     mu_ = 1e-4 * e_scale_;
     const double mu_min = 1e-11 * e_scale_;
     double tau = 1e-9 * h_scale_;
@@ -700,12 +703,11 @@ class Solver {
           }
         alpha = a_max;
         double next_alpha = 0;  // > 0: the next trial's step instead of half this one
-        remodel = false;
         for (int ls = 0; ls < o_.max_line_search_steps; ++ls, alpha = next_alpha > 0 ? next_alpha : 0.5 * alpha) {
           next_alpha = 0;
           make_trial(P, alpha, trial);
           exact_energy(pb_, trial, true, es_t);
-          eval_walls(pb_, wall_, trial, ws_t, &frozen_s2_, &hints_);
+          eval_trial_walls(trial, ws_t);
           if (!admissible(es_t, ws_t)) {
             if (debug_)
               for_each_trial_bound(es_t, ws_t, [&](int k, int b, double v, double bound) {
@@ -740,7 +742,7 @@ class Solver {
             auto local_correction = [&](const WallState* failed) {
               follow_wall(trial, alpha, local_, failed != nullptr ? &ws : nullptr, failed);
               exact_energy(pb_, local_, true, es_l_);
-              eval_walls(pb_, wall_, local_, ws_l_, &frozen_s2_, &hints_);
+              eval_trial_walls(local_, ws_l_);
               if (!admissible(es_l_, ws_l_)) return false;
               trial.swap(local_);
               std::swap(es_t, es_l_);
@@ -757,7 +759,7 @@ class Solver {
               if (any) ok = local_correction(&ws_l_);
             }
             for (int round = 0; round < 2 && !ok; ++round) {
-              if (!project(P, ws, alpha, ftb, trial, es_t, ws_t)) break;
+              if (!project(ws, alpha, ftb, trial, es_t, ws_t)) break;
               ok = admissible(es_t, ws_t);
             }
             if (!ok) continue;
@@ -900,7 +902,7 @@ class Solver {
 
   // Bounds from the start: nominal unless the start sits between nominal and the tolerance (then
   // halfway to the tolerance) or past the tolerance (penalty mode until restored).
-  void init_bounds(const std::vector<Vec3>& P, const ExactState& es, const WallState& ws) {
+  void init_bounds(const ExactState& es, const WallState& ws) {
     const int n = pb_.n;
     seg_bound_.assign(n, nominal_[kS]);
     seg_ok_.assign(n, 1);
@@ -928,15 +930,18 @@ class Solver {
       double bound = std::max(nominal_[kS], cons_[kW][b].bound);
       if (b >= 1) bound = std::max(bound, cons_[kW][b - 1].bound);
       if (b == 0 && fixed_end >= bound) bound = fixed_end + tolerance_[kS];  // the sheath end is given
-      const double v = ws.seg_max[b] + pb_.r;
-      if (v >= bound) {
-        if (v < std::max(bound, tolerance_[kS])) bound = 0.5 * (v + std::max(bound, tolerance_[kS]));
-        else seg_ok_[b] = 0;
-      }
-      if (v >= bound) seg_ok_[b] = 0;
+      seg_ok_[b] = room_for_segment(ws.seg_max[b] + pb_.r, bound);
       seg_bound_[b] = bound;
     }
-    (void)P;
+  }
+
+  // A segment whose largest value v (+ r) is on or past its `bound`: the bound moves halfway to
+  // the tolerance when v is below that; false when v is still not inside it (penalty mode).
+  bool room_for_segment(double v, double& bound) const {
+    if (v < bound) return true;
+    const double tol = std::max(bound, tolerance_[kS]);
+    if (v < tol) bound = 0.5 * (v + tol);
+    return v < bound;
   }
 
   bool all_ok() const {
@@ -1357,7 +1362,7 @@ class Solver {
   // predicted slack back: one Newton step on those constraints, linearised at T, weighted far
   // above the rest of the (current) model, with the lengths; then exact lengths. False when
   // nothing needed it or the factorisation failed.
-  bool project(const std::vector<Vec3>& P, const WallState& ws, double alpha, double ftb, std::vector<Vec3>& T,
+  bool project(const WallState& ws, double alpha, double ftb, std::vector<Vec3>& T,
                ExactState& es_t, WallState& ws_t) {
     const int n = pb_.n, f = pb_.f;
     if (!kkt_projection_) kkt_projection_ = std::make_unique<detail::KktSystem>(size_, pattern_);
@@ -1416,8 +1421,7 @@ class Solver {
     for (int b = 0; b < n; ++b) Q[f + 1 + b] += Vec3(corr_[kBlock * b], corr_[kBlock * b + 1], corr_[kBlock * b + 2]);
     reproject(Q, T);
     exact_energy(pb_, T, true, es_t);
-    eval_walls(pb_, wall_, T, ws_t, &frozen_s2_, &hints_);
-    (void)P;
+    eval_trial_walls(T, ws_t);
     return true;
   }
 
@@ -1427,7 +1431,7 @@ class Solver {
   // segment's hint and ws is evaluated again (true: the constraints must be built again).
   bool remodel_unseen_peak(const std::vector<Vec3>& P, WallState& ws, const WallState& ws_t) {
     const int n = pb_.n, f = pb_.f;
-    const double near_level = -pb_.r - 0.02 * pb_.l;
+    const double near_level = near_wall_level(pb_);
     bool changed = false;
     for (int b = 0; b < n; ++b) {
       if (!seg_ok_[b] || !ws_t.seg_interior[b] || !(ws_t.seg_d[b] + pb_.r >= seg_bound_[b])) continue;
@@ -1456,16 +1460,15 @@ class Solver {
     }
     if (!changed) return false;
     eval_walls(pb_, wall_, P, ws, nullptr, &hints_);
-    // The missed peak may be on or past the segment's bound: as for a start there (init_bounds),
-    // the bound moves halfway to the tolerance, or the segment is restored by its penalty.
-    for (int b = 0; b < n; ++b) {
-      const double v = ws.seg_max[b] + pb_.r, tol = std::max(seg_bound_[b], tolerance_[kS]);
-      if (!seg_ok_[b] || v < seg_bound_[b]) continue;
-      if (v < tol) seg_bound_[b] = 0.5 * (v + tol);
-      else seg_ok_[b] = 0;
-    }
+    // The missed peak may be on or past the segment's bound: as for a start there, the bound moves
+    // halfway to the tolerance, or the segment is restored by its penalty (room_for_segment).
+    for (int b = 0; b < n; ++b)
+      if (seg_ok_[b]) seg_ok_[b] = room_for_segment(ws.seg_max[b] + pb_.r, seg_bound_[b]);
     return true;
   }
+
+  // The walls of a trial: the modelled further maxima at their frozen parameters, and every hint.
+  void eval_trial_walls(const std::vector<Vec3>& T, WallState& w) const { eval_walls(pb_, wall_, T, w, &frozen_s2_, &hints_); }
 
   // A segment of `w` whose interior maximum reaches past its bound (the local correction of
   // joints cannot see it).
