@@ -200,12 +200,11 @@ struct MeshWallDistance::Impl {
     for (std::size_t k = 0; k < entries.size(); ++k) bin_faces[k] = entries[k].second;
     stamp.assign(mesh.faces.size(), 0);
   }
-  std::array<long, 3> bin_of(const Eigen::Vector3d& p) const {
-    std::array<long, 3> c{};
-    for (int a = 0; a < 3; ++a)
-      c[a] = std::clamp(static_cast<long>(std::floor((p(a) - bin_origin(a)) * inv_bin)), 0L, bin_dims[a] - 1);
-    return c;
+  // The bin index of coordinate x along axis a, clamped to the binning.
+  long bin_along(int a, double x) const {
+    return std::clamp(static_cast<long>(std::floor((x - bin_origin(a)) * inv_bin)), 0L, bin_dims[a] - 1);
   }
+  std::array<long, 3> bin_of(const Eigen::Vector3d& p) const { return {bin_along(0, p.x()), bin_along(1, p.y()), bin_along(2, p.z())}; }
   std::uint32_t bin_index(long x, long y, long z) const {
     return static_cast<std::uint32_t>((z * bin_dims[1] + y) * bin_dims[0] + x);
   }
@@ -234,8 +233,8 @@ struct MeshWallDistance::Impl {
         if (yz2 > r2) continue;
         // The x range of this row within the ball.
         const double half = std::sqrt(r2 - yz2);
-        const long x0 = std::max(c0[0], bin_of(Eigen::Vector3d(c.x() - half, c.y(), c.z()))[0]);
-        const long x1 = std::min(c1[0], bin_of(Eigen::Vector3d(c.x() + half, c.y(), c.z()))[0]);
+        const long x0 = std::max(c0[0], bin_along(0, c.x() - half));
+        const long x1 = std::min(c1[0], bin_along(0, c.x() + half));
         if (x0 > x1) continue;
         const std::uint32_t row = bin_index(0, y, z);
         for (std::uint32_t k = bin_start[row + x0]; k < bin_start[row + x1 + 1]; ++k) {
