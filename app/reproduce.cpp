@@ -220,11 +220,13 @@ struct ConfigResult {
 // The largest approach past r of the wire's free segments, sampled every micrometre along each
 // segment that can come that near the wall: an independent check of the relaxation's own report,
 // which a peak of the wall value between its samples (creases microns apart on a faceted mesh)
-// would escape. A segment is skipped when 16 samples show that even a wall value of slope 1.5 per
-// mm (a distance, or a gently tapering tube) stays off the wire everywhere along it.
+// would escape. A segment is skipped when 16 samples show that even a wall value changing as fast
+// as the wall allows (WallDistance::max_slope: 1 mm per mm for a mesh) stays off the wire
+// everywhere along it.
 double fine_wall_violation_mm(const navigation::Guidewire& wire, const relax::WallDistance& wall) {
   constexpr int kCoarse = 16;
-  constexpr double kStepMm = 1e-3, kSlope = 1.5;
+  constexpr double kStepMm = 1e-3;
+  const double slope = wall.max_slope();
   const double r = wire.properties.radius_mm;
   double worst = 0;
   for (int i = navigation::first_free_joint(wire); i < wire.segment_count(); ++i) {
@@ -234,7 +236,7 @@ double fine_wall_violation_mm(const navigation::Guidewire& wire, const relax::Wa
     double top = -std::numeric_limits<double>::infinity();
     for (int k = 0; k <= kCoarse; ++k) top = std::max(top, value(static_cast<double>(k) / kCoarse));
     worst = std::max(worst, top);
-    if (top + 0.5 * kSlope * length / kCoarse < 0) continue;
+    if (top + 0.5 * slope * length / kCoarse < 0) continue;
     const int fine = std::max(kCoarse, static_cast<int>(std::ceil(length / kStepMm)));
     for (int k = 0; k <= fine; ++k) worst = std::max(worst, value(static_cast<double>(k) / fine));
   }

@@ -205,6 +205,16 @@ struct NearWall {
     if (h.radius_mm == hood_radius_mm && h.covers(p0) && h.covers(p1)) return;
     wall.gather(0.5 * (p0 + p1), hood_radius_mm, h);
   }
+  // A bound on the slope of the wall values along p0-p1 (per mm of travel): the segment's
+  // neighbourhood's when it covers the segment (the values there come from its candidates), else
+  // the wall's.
+  double slope_bound(int segment, const Vec3& p0, const Vec3& p1) const {
+    if (hoods != nullptr && segment >= 0) {
+      const WallNeighbourhood& h = (*hoods)[segment];
+      if (h.covers(p0) && h.covers(p1)) return h.key_slope;
+    }
+    return wall.max_slope();
+  }
   Mat3 hessian(const Vec3& p, int segment) const {
     if (hoods == nullptr || segment < 0) return wall.hessian(p);
     return wall.hessian_in((*hoods)[segment], p);
@@ -218,10 +228,6 @@ void small_sort(It first, It last, Less less) {
   for (It i = first; i != last; ++i)
     for (It j = i; j != first && less(*j, *(j - 1)); --j) std::iter_swap(j, j - 1);
 }
-
-// Slope bound of wall values along a segment (per mm): a distance is 1-Lipschitz; 1.5 allows for
-// a tapering tube's radius slope.
-constexpr double kSlopeBound = 1.5;
 
 // Largest wall values along p0-p1 strictly inside the segment: the parabola through s = 0, 1/2, 1
 // and its vertex; a segment that a slope bound on those samples cannot keep below `near_level`
@@ -288,7 +294,8 @@ int interior_max(const NearWall& wall, int segment, const Vec3& p0, const Vec3& 
   // L h / 2: only a segment that cannot be ruled out so is searched (the halves' bound, not the
   // samples alone: a crease 0.09 mm above the three samples of a 4 mm segment was missed at an
   // iterate and found at a trial a hair away, and no step was acceptable).
-  const double Lh = kSlopeBound * 0.5 * e.norm();
+  // L: the wall's slope bound (NearWall::slope_bound) per unit of s.
+  const double L = wall.slope_bound(segment, p0, p1) * e.norm(), Lh = 0.5 * L;
   if (std::max({best.d, d0, d1}) > near_level || 0.5 * (d0 + mid.d + Lh) > near_level ||
       0.5 * (mid.d + d1 + Lh) > near_level) {
     std::array<Sample, K + 1> v{};
@@ -319,7 +326,6 @@ int interior_max(const NearWall& wall, int segment, const Vec3& p0, const Vec3& 
     // Every rise-to-fall between neighbouring samples holds a local maximum (a crease can hide
     // between samples whose values do not show it). Refined in order of their upper bound, and
     // only while that bound can still matter.
-    const double L = kSlopeBound * e.norm();
     struct Bracket {
       int k;
       double upper;

@@ -67,20 +67,30 @@ Eigen::Matrix3d WallDistance::hessian_in(const WallNeighbourhood& /*hood*/, cons
   return hessian(p);
 }
 
-CallableWallDistance CallableWallDistance::from_value(Value value, double gradient_step_mm) {
+namespace {
+double checked_slope(double max_slope) {
+  if (!(std::isfinite(max_slope) && max_slope >= 1))
+    throw InvalidInputError("max_slope", "must be finite and >= 1 (a distance changes by 1 mm per mm)");
+  return max_slope;
+}
+}  // namespace
+
+CallableWallDistance CallableWallDistance::from_value(Value value, double gradient_step_mm, double max_slope) {
   if (!value) throw InvalidInputError("wall distance", "empty callable");
   if (!(std::isfinite(gradient_step_mm) && gradient_step_mm > 0))
     throw InvalidInputError("gradient_step_mm", "must be > 0");
   CallableWallDistance w;
   w.value_ = std::move(value);
   w.step_mm_ = gradient_step_mm;
+  w.max_slope_ = checked_slope(max_slope);
   return w;
 }
 
-CallableWallDistance CallableWallDistance::from_value_and_gradient(ValueAndGradient function) {
+CallableWallDistance CallableWallDistance::from_value_and_gradient(ValueAndGradient function, double max_slope) {
   if (!function) throw InvalidInputError("wall distance", "empty callable");
   CallableWallDistance w;
   w.value_and_gradient_ = std::move(function);
+  w.max_slope_ = checked_slope(max_slope);
   return w;
 }
 
@@ -384,7 +394,7 @@ struct CenterlineWallDistance::Impl {
     Eigen::Vector3d a, e;  // start, end - start
     double inv_len2 = 0;   // 1 / |e|^2 (0 for a degenerate segment)
     double r0 = 0, r1 = 0, r_max = 0;
-    double lipschitz = 1;  // of the capsule value: 1 + the radius slope
+    double lipschitz = 1;  // of the capsule value: sqrt(1 + k^2), k the radius slope
   };
   double lipschitz_max = 1;
   std::vector<Segment> segments;
@@ -404,7 +414,11 @@ struct CenterlineWallDistance::Impl {
         g.r0 = n0.radius_mm;
         g.r1 = n1.radius_mm;
         g.r_max = std::max(g.r0, g.r1);
-        g.lipschitz = 1 + std::abs(g.r1 - g.r0) * std::sqrt(g.inv_len2);
+        // Where the nearest axis point is interior the value's gradient is the unit radial
+        // direction less k times the axis (the radius term), of length sqrt(1 + k^2); past the
+        // ends it is a distance to a point.
+        const double k = std::abs(g.r1 - g.r0) * std::sqrt(g.inv_len2);
+        g.lipschitz = std::sqrt(1 + k * k);
         lipschitz_max = std::max(lipschitz_max, g.lipschitz);
         segments.push_back(g);
       }
@@ -563,6 +577,8 @@ CenterlineWallDistance::CenterlineWallDistance(const Centerline& centerline) {
 CenterlineWallDistance::~CenterlineWallDistance() = default;
 CenterlineWallDistance::CenterlineWallDistance(CenterlineWallDistance&&) noexcept = default;
 CenterlineWallDistance& CenterlineWallDistance::operator=(CenterlineWallDistance&&) noexcept = default;
+
+double CenterlineWallDistance::max_slope() const { return impl_->lipschitz_max; }
 
 double CenterlineWallDistance::evaluate(const Eigen::Vector3d& p, Eigen::Vector3d* gradient) const {
   Impl::Near n;

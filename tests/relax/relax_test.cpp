@@ -421,6 +421,83 @@ TEST(Relax, CenterlineWallDistanceGradientFollowsATaper) {
     }
 }
 
+TEST(Relax, WallSlopeBoundsHoldAndAreTight) {
+  // CenterlineWallDistance::max_slope is sqrt(1 + k^2) for the steepest radius slope k, and it
+  // (and a neighbourhood's key_slope inside its ball) bounds how fast the wall value changes:
+  // the segment search rules out peaks with it. A long cone of slope 0.5 (1 to 3 mm over 4 mm)
+  // and a short one of slope 3 (1 to 4 mm over 1 mm), between straight pieces; each probed along
+  // the gradient, where the value changes fastest.
+  struct Cone {
+    double k, length;
+  };
+  for (const Cone cone_shape : {Cone{0.5, 4.0}, Cone{3.0, 1.0}}) {
+    const double k = cone_shape.k, len = cone_shape.length;
+    segmentation::TubeBranch cone;
+    cone.axis_mm = {Vector3d(0, 0, -4), Vector3d(0, 0, 0), Vector3d(0, 0, len), Vector3d(0, 0, len + 4)};
+    cone.radius_mm = {1.0, 1.0, 1.0 + k * len, 1.0 + k * len};
+    const relax::CenterlineWallDistance wall(segmentation::TubeModel{{cone}}.centerline());
+    EXPECT_DOUBLE_EQ(wall.max_slope(), std::sqrt(1 + k * k));
+    std::mt19937 rng(11);
+    std::uniform_real_distribution<double> u(0.0, 1.0);
+    double steepest = 0;
+    for (int c = 0; c < 2000; ++c) {
+      const double z = len * u(rng), rho = (1.0 + k * z) * (0.3 + 0.9 * u(rng));
+      const Vector3d p(rho, 0, z);
+      relax::WallNeighbourhood hood;
+      wall.gather(p, 0.5, hood);
+      EXPECT_LE(hood.key_slope, wall.max_slope());
+      Vector3d g;
+      const double d = wall.evaluate(p, &g);
+      const Vector3d p2 = p + 1e-4 * g.normalized();
+      const double slope = std::abs(wall.signed_distance_mm(p2) - d) / (p2 - p).norm();
+      steepest = std::max(steepest, slope);
+      EXPECT_LE(slope, hood.key_slope * (1 + 1e-6)) << p.transpose();
+    }
+    EXPECT_LE(steepest, wall.max_slope() * (1 + 1e-6));
+    // Tight for the long cone: near its narrow end the value changes faster than a distance, as
+    // fast as the bound. (The short one lies inside the ball at its wide end, nearer everywhere:
+    // the union changes no faster than a distance there, and the bound is loose.)
+    if (k < 1) EXPECT_GT(steepest, 0.999 * wall.max_slope());
+    else EXPECT_LT(steepest, 1 + 1e-6);
+  }
+  const relax::MeshWallDistance mesh(test::sdf_tube_mesh(segmentation::straight_tube(10.0, 2.0), 0.5));
+  EXPECT_EQ(mesh.max_slope(), 1.0);
+  const auto plain = relax::CallableWallDistance::from_value([](const Vector3d& p) { return p.norm() - 3; });
+  EXPECT_EQ(plain.max_slope(), 1.5);
+  EXPECT_EQ(relax::CallableWallDistance::from_value([](const Vector3d& p) { return p.norm() - 3; }, 1e-6, 4.0).max_slope(), 4.0);
+  EXPECT_THROW(relax::CallableWallDistance::from_value([](const Vector3d& p) { return p.norm(); }, 1e-6, 0.5), InvalidInputError);
+  EXPECT_THROW(relax::CallableWallDistance::from_value_and_gradient(
+                   [](const Vector3d& p, Vector3d*) { return p.norm(); }, std::nan("")),
+               InvalidInputError);
+}
+
+// The segment search rules peaks out with the wall's slope bound: a wall whose value changes by
+// 3 mm per mm declares it, and a narrow bump between the three first samples of a 0.5 mm segment,
+// 1 um past r, is then found; with the default bound (1.5) the segment is not searched at all.
+TEST(Relax, ReportedWallViolationUsesTheWallsSlopeBound) {
+  const double r = 0.2, past_mm = 1e-3;
+  auto value = [&](const Vector3d& p, Vector3d* g) {
+    // A tent of slope 3 at x = 0.14 over a floor 0.6 below r, and a bowl across.
+    const double tent = -r + past_mm - 3 * std::abs(p.x() - 0.14);
+    const bool on_tent = tent > -0.6;
+    if (g) *g = Vector3d(on_tent ? (p.x() < 0.14 ? 3.0 : -3.0) : 0.0, p.y(), p.z());
+    return std::max(tent, -0.6) + 0.5 * (p.y() * p.y() + p.z() * p.z());
+  };
+  auto props = relax::fixtures::test_wire(3, 1e-6, 100);
+  props.segment_length_mm = 0.5;
+  props.radius_mm = r;
+  // Straight along x from x = -0.5: segment 0 is held, segment 1 spans x = 0..0.5 (the tent's top
+  // at s = 0.28, its foot inside the sample at s = 1/2).
+  const auto wire = relax::fixtures::wire_along(props, [](double s) { return Vector3d(s - 0.5, 0, 0); });
+  ASSERT_EQ(navigation::first_free_joint(wire), 1);
+  relax::RelaxOptions o;
+  o.max_iterations = 0;  // the start as it is: what the search reports of it
+  const auto steep = relax::CallableWallDistance::from_value_and_gradient(value, 3.0);
+  EXPECT_NEAR(relax::relax(wire, steep, o).max_wall_violation_mm, past_mm, 1e-7);
+  const auto understated = relax::CallableWallDistance::from_value_and_gradient(value);
+  EXPECT_EQ(relax::relax(wire, understated, o).max_wall_violation_mm, 0.0) << "the default bound rules the tent out";
+}
+
 // The segment search finds a peak of the wall value that lies between two of its samples which
 // both rise (the value rises, falls and rises again inside one sample interval, as under a wire
 // on a faceted mesh): the reported violation is that peak's. Along x the wall value is
@@ -435,12 +512,15 @@ TEST(Relax, ReportedWallViolationFindsAPeakHiddenBetweenSamples) {
     return *slope = -2.0, d;
   };
   const double r = 0.4, past_mm = 1e-3;
-  const auto wall = relax::CallableWallDistance::from_value_and_gradient([&](const Vector3d& p, Vector3d* g) {
-    double slope = 0;
-    const double v = phi(p.x(), &slope) + 0.5 * (p.y() * p.y() + p.z() * p.z()) - r + past_mm;
-    if (g) *g = Vector3d(slope, p.y(), p.z());
-    return v;
-  });
+  // Its slope along the wire reaches 2.4 (B at x = 0.8): declared, as WallDistance::max_slope asks.
+  const auto wall = relax::CallableWallDistance::from_value_and_gradient(
+      [&](const Vector3d& p, Vector3d* g) {
+        double slope = 0;
+        const double v = phi(p.x(), &slope) + 0.5 * (p.y() * p.y() + p.z() * p.z()) - r + past_mm;
+        if (g) *g = Vector3d(slope, p.y(), p.z());
+        return v;
+      },
+      2.5);
   auto props = relax::fixtures::test_wire(3, 1e-6, 100);
   props.segment_length_mm = 2.0;
   props.radius_mm = r;

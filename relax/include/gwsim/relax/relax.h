@@ -27,7 +27,8 @@
 //   W  dist(p_j) + r < b_W                       (the joint)
 //   S  dist(q) + r < b_S, q = the point of segment (p_{j-1}, p_j) nearest the wall, when that
 //      lies strictly inside the segment (1-D search: parabola through s = 0, 1/2, 1 and the
-//      slopes there; wherever a slope bound cannot keep the segment off the wall, 8 samples
+//      slopes there; wherever a slope bound (the segment's neighbourhood's key_slope, else
+//      WallDistance::max_slope) cannot keep the segment off the wall, 8 samples
 //      with slopes, and every rise-to-fall between neighbouring samples whose Lipschitz bound can
 //      matter refined by the crossing of the tangents, safeguarded by bisection, to 1e-7 mm;
 //      an interval without one whose ends are not those of one convex piece (one end's value
@@ -151,7 +152,9 @@ struct WallNeighbourhood {
   std::vector<int> items;       ///< the implementation's candidates (segments of a centerline tube)
   std::vector<double> keys_mm;  ///< and what it keeps with them (their values at the centre)
   double key_slope = 1;         ///< how fast a candidate's value can change away from the centre
-                                ///< (per mm; the largest Lipschitz constant among them)
+                                ///< (per mm; the largest Lipschitz constant among them): a bound
+                                ///< on the slope of the wall values anywhere in the ball, which
+                                ///< the segment search uses in place of WallDistance::max_slope
   bool covers(const Eigen::Vector3d& p_mm) const {
     return radius_mm >= 0 && (p_mm - centre_mm).squaredNorm() <= radius_mm * radius_mm;
   }
@@ -166,6 +169,11 @@ class WallDistance {
   /// gradient of the signed distance (about unit length, pointing out of the lumen).
   virtual double evaluate(const Eigen::Vector3d& p_mm, Eigen::Vector3d* gradient) const = 0;
   double signed_distance_mm(const Eigen::Vector3d& p_mm) const { return evaluate(p_mm, nullptr); }
+  /// An upper bound on how fast the signed distance can change along any line (mm per mm of
+  /// travel; >= 1): the relaxation's segment search rules out peaks between samples with it, so
+  /// it must hold everywhere. Default 1.5 (a distance to a tube whose radius tapers by up to 0.5
+  /// mm per mm); override with the exact bound.
+  virtual double max_slope() const { return 1.5; }
   /// max(signed distance, -depth_mm) and its gradient (zero where clamped): exact near the wall
   /// and outside, `-depth_mm` deeper inside the lumen, where the relaxation needs no more.
   /// Default: evaluate() and clamp; implementations for which deep points are costly answer
@@ -192,19 +200,22 @@ class CallableWallDistance final : public WallDistance {
  public:
   using Value = std::function<double(const Eigen::Vector3d&)>;
   using ValueAndGradient = std::function<double(const Eigen::Vector3d&, Eigen::Vector3d*)>;
-  /// Gradient by central differences with step `gradient_step_mm` (> 0).
-  /// Throws InvalidInputError for an empty callable or a bad step.
-  static CallableWallDistance from_value(Value value, double gradient_step_mm = 1e-6);
+  /// Gradient by central differences with step `gradient_step_mm` (> 0). `max_slope`: a bound on
+  /// how fast the callable's value changes (mm per mm, >= 1; see WallDistance::max_slope).
+  /// Throws InvalidInputError for an empty callable, a bad step or a bad slope bound.
+  static CallableWallDistance from_value(Value value, double gradient_step_mm = 1e-6, double max_slope = 1.5);
   /// The callable gives value and (when asked) gradient itself.
-  static CallableWallDistance from_value_and_gradient(ValueAndGradient function);
+  static CallableWallDistance from_value_and_gradient(ValueAndGradient function, double max_slope = 1.5);
 
   double evaluate(const Eigen::Vector3d& p_mm, Eigen::Vector3d* gradient) const override;
+  double max_slope() const override { return max_slope_; }
 
  private:
   CallableWallDistance() = default;
   Value value_;
   ValueAndGradient value_and_gradient_;
   double step_mm_ = 1e-6;
+  double max_slope_ = 1.5;
 };
 
 /// How MeshWallDistance decides inside from outside.
@@ -230,6 +241,8 @@ class MeshWallDistance final : public WallDistance {
   MeshWallDistance& operator=(MeshWallDistance&&) noexcept;
 
   double evaluate(const Eigen::Vector3d& p_mm, Eigen::Vector3d* gradient) const override;
+  /// 1: a distance to a surface.
+  double max_slope() const override { return 1.0; }
   /// A cell whose points all lie deeper than `depth_mm` answers without a closest-point search.
   double evaluate_near_wall(const Eigen::Vector3d& p_mm, Eigen::Vector3d* gradient, double depth_mm) const override;
   /// Central differences of the gradient with a step of a tenth of the mean edge (not 1e-4 mm):
@@ -256,9 +269,13 @@ class CenterlineWallDistance final : public WallDistance {
   CenterlineWallDistance& operator=(CenterlineWallDistance&&) noexcept;
 
   double evaluate(const Eigen::Vector3d& p_mm, Eigen::Vector3d* gradient) const override;
+  /// sqrt(1 + k^2), k the steepest radius slope of a centerline segment (|r1 - r0| / length): a
+  /// short segment between nodes of different radii makes its capsule's value change faster than
+  /// a distance.
+  double max_slope() const override;
   /// The segments that can be nearest somewhere in the ball: those whose capsule value at the
   /// centre is within (L_s + L_best) radius of the smallest (L: a capsule value's Lipschitz
-  /// constant, 1 + the radius slope), so that none left out can win inside it. A `hood` gathered
+  /// constant, sqrt(1 + radius slope^2)), so that none left out can win inside it. A `hood` gathered
   /// before, nearby, only speeds the search up (from its nearest segment along the polyline).
   void gather(const Eigen::Vector3d& centre_mm, double radius_mm, WallNeighbourhood& hood) const override;
   double evaluate_near_wall_in(const WallNeighbourhood& hood, const Eigen::Vector3d& p_mm, Eigen::Vector3d* gradient,
