@@ -108,6 +108,7 @@ struct ExactState {
   double angle_excess = 0;    // max over free joints of |theta - rest| - theta_max (may be < 0)
   std::vector<Mat3> rest_rot;  // size N, rest rotation of joint i (identity when straight)
   std::vector<double> excess;  // size N, |theta_i - rest_i| - theta_max (free joints; -inf otherwise)
+  std::vector<double> bend;    // size N, the bend constraint's value of joint i (free joints; -inf otherwise)
   double total() const { return bending + home; }
 };
 
@@ -118,7 +119,16 @@ void exact_energy(const Problem& pb, const std::vector<Vec3>& P, bool need_rot, 
   out.angle_excess = -std::numeric_limits<double>::infinity();
   if (need_rot) out.rest_rot.assign(N, Mat3::Identity());
   out.excess.assign(N, -std::numeric_limits<double>::infinity());
+  out.bend.assign(N, -std::numeric_limits<double>::infinity());
   const int first_checked = std::max(pb.f, 1);
+  // The chord form of |theta - rest| <= theta_max (the T rows), once per configuration: merit,
+  // admissibility and the trial bounds all read it.
+  auto set_excess = [&](int i, double excess) {
+    out.excess[i] = excess;
+    out.angle_excess = std::max(out.angle_excess, excess);
+    const double dev = excess + pb.theta_max;
+    out.bend[i] = pb.s_theta * ((2.0 - 2.0 * std::cos(std::min(dev, 3.0))) - pb.u_max);
+  };
   if (!pb.shaped) {
     Vec3 prev = (P[1] - P[0]).normalized();
     for (int i = 1; i < N; ++i) {
@@ -126,10 +136,7 @@ void exact_energy(const Problem& pb, const std::vector<Vec3>& P, bool need_rot, 
       const double theta = std::atan2(prev.cross(t).norm(), prev.dot(t));
       out.bending += 0.5 * pb.k * theta * theta;
       out.home += 0.5 * pb.kh * l * l * (t - prev).squaredNorm();
-      if (i >= first_checked) {
-        out.excess[i] = theta - pb.theta_max;
-        out.angle_excess = std::max(out.angle_excess, out.excess[i]);
-      }
+      if (i >= first_checked) set_excess(i, theta - pb.theta_max);
       prev = t;
     }
     return;
@@ -153,10 +160,7 @@ void exact_energy(const Problem& pb, const std::vector<Vec3>& P, bool need_rot, 
       const Mat3 R = rest_rotation(pb.rest[i], F.col(0), F.col(1));
       out.home += 0.5 * pb.kh * l * l * (t - R * prev_t).squaredNorm();
       if (need_rot) out.rest_rot[i] = R;
-      if (i >= first_checked) {
-        out.excess[i] = dev.norm() - pb.theta_max;
-        out.angle_excess = std::max(out.angle_excess, out.excess[i]);
-      }
+      if (i >= first_checked) set_excess(i, dev.norm() - pb.theta_max);
     }
     if (s >= 1e-15) F = joint_rotation(F, omega) * F;
     prev_t = t;
@@ -902,8 +906,7 @@ class Solver {
   double bend_value(int b, const ExactState& es) const {
     const int i = pb_.f + b;
     if (i < 1) return -std::numeric_limits<double>::infinity();
-    const double dev = es.excess[i] + pb_.theta_max;
-    return pb_.s_theta * ((2.0 - 2.0 * std::cos(std::min(dev, 3.0))) - pb_.u_max);
+    return es.bend[i];
   }
 
   // Bounds from the start: nominal unless the start sits between nominal and the tolerance (then
