@@ -439,17 +439,19 @@ struct CenterlineWallDistance::Impl {
     double value = std::numeric_limits<double>::infinity();
     int segment = -1;
     double t = 0;
-    // Segment i's value at p, kept when lower (ties: the lower index, so the scan order does not
-    // matter). The square root is skipped when even the segment's largest radius cannot win;
-    // with a margin, so that a tie is never skipped by rounding (that would make the answer
-    // depend on the order of the scan).
+    // Value f of segment i beats the best so far: lower, or a tie with a lower index (so that the
+    // order in which segments are offered does not matter).
+    bool beaten_by(double f, int i) const { return f < value || (f == value && i < segment); }
+    // Segment i's value at p, kept when it beats the best. The square root is skipped when even
+    // the segment's largest radius cannot win; with a margin, so that a tie is never skipped by
+    // rounding (that would make the answer depend on the order of the scan).
     void consider(const Segment& g, int i, const Eigen::Vector3d& p) {
       const double t_i = std::clamp((p - g.a).dot(g.e) * g.inv_len2, 0.0, 1.0);
       const double d2 = (p - g.a - t_i * g.e).squaredNorm();
       const double bound = value + g.r_max;
       if (bound < 0 || (std::isfinite(bound) && d2 > bound * bound * (1 + 1e-12) + 1e-300)) return;
       const double f = std::sqrt(d2) - (g.r0 + t_i * (g.r1 - g.r0));
-      if (f < value || (f == value && i < segment)) value = f, segment = i, t = t_i;
+      if (beaten_by(f, i)) value = f, segment = i, t = t_i;
     }
   };
 
@@ -631,12 +633,12 @@ void CenterlineWallDistance::gather(const Eigen::Vector3d& c, double radius_mm, 
     m.segments_below(c, bound, [&](int i, double f) {
       if (f <= bound) kept.emplace_back(f, i);
     });
-    // The nearest at c (ties: the lower index, as the global search).
-    best_value = std::numeric_limits<double>::infinity();
-    int best_segment = -1;
+    // The nearest at c, by the global search's rule.
+    Impl::Best nearest;
     for (const auto& [f, i] : kept)
-      if (f < best_value || (f == best_value && i < best_segment)) best_value = f, best_segment = i;
-    const double best_slope = m.segments[static_cast<std::size_t>(best_segment)].lipschitz;
+      if (nearest.beaten_by(f, i)) nearest.value = f, nearest.segment = i;
+    best_value = nearest.value;
+    const double best_slope = m.segments[static_cast<std::size_t>(nearest.segment)].lipschitz;
     limit = best_value + best_slope * radius_mm + 1e-9 * (1 + std::abs(best_value) + radius_mm);
     if (best_slope <= slope) break;
     slope = m.lipschitz_max;
