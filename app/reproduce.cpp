@@ -217,32 +217,6 @@ struct ConfigResult {
   double fine_wall_violation_mm = 0;   // of the relaxed wire, sampled every micrometre (below)
 };
 
-// The largest approach past r of the wire's free segments, sampled every micrometre along each
-// segment that can come that near the wall: an independent check of the relaxation's own report,
-// which a peak of the wall value between its samples (creases microns apart on a faceted mesh)
-// would escape. A segment is skipped when 16 samples show that even a wall value changing as fast
-// as the wall allows (WallDistance::max_slope: 1 mm per mm for a mesh) stays off the wire
-// everywhere along it.
-double fine_wall_violation_mm(const navigation::Guidewire& wire, const relax::WallDistance& wall) {
-  constexpr int kCoarse = 16;
-  constexpr double kStepMm = 1e-3;
-  const double slope = wall.max_slope();
-  const double r = wire.properties.radius_mm;
-  double worst = 0;
-  for (int i = navigation::first_free_joint(wire); i < wire.segment_count(); ++i) {
-    const Eigen::Vector3d a = wire.joint_positions_mm[i], e = wire.joint_positions_mm[i + 1] - a;
-    const double length = e.norm();
-    auto value = [&](double u) { return wall.signed_distance_mm(a + u * e) + r; };
-    double top = -std::numeric_limits<double>::infinity();
-    for (int k = 0; k <= kCoarse; ++k) top = std::max(top, value(static_cast<double>(k) / kCoarse));
-    worst = std::max(worst, top);
-    if (top + 0.5 * slope * length / kCoarse < 0) continue;
-    const int fine = std::max(kCoarse, static_cast<int>(std::ceil(length / kStepMm)));
-    for (int k = 0; k <= fine; ++k) worst = std::max(worst, value(static_cast<double>(k) / fine));
-  }
-  return worst;
-}
-
 ConfigResult run_config(const PreparedCase& c, const navigation::NavigationOptions& nav_options,
                         const relax::WallDistance& wall, double theta_deg, double l_mm, const ReproduceOptions& options) {
   ConfigResult r;
@@ -295,7 +269,7 @@ ConfigResult run_config(const PreparedCase& c, const navigation::NavigationOptio
   r.start_wall_violation_mm = relax::max_wall_violation_mm(wire, wall);
   r.relaxed = relax::relax(wire, wall);
   r.after = r.relaxed.wire;
-  r.fine_wall_violation_mm = fine_wall_violation_mm(r.after, wall);
+  r.fine_wall_violation_mm = relax::fine_wall_violation_mm(r.after, wall);  // every micrometre
   return r;
 }
 

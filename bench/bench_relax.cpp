@@ -18,7 +18,9 @@
 // IPOPT does not finish vmtk_cl/1000 within 4 minutes and fails on phantom/500 (3000 iterations,
 // 150 s): filter those out for a quick run.
 // Counters: E0 / E = energy before / after (N*mm), it = iterations, fact = factorisations,
-// viol_mm = largest approach past r, l_mm = segment length.
+// viol_mm = largest approach past r (the relaxation's report), fine_viol_mm = the same sampled
+// every micrometre (relax::fine_wall_violation_mm, independent of the solver's search), l_mm =
+// segment length.
 // BM_WallQuery/<fixture>: one exact WallDistance::evaluate (value and gradient) at the points a
 // relaxation of the 500-segment wire visits (joints and midpoints, 0.3 mm jitter).
 // MeshWallDistance fills its candidate grid as it is queried: the first relaxation on a wall pays
@@ -183,6 +185,7 @@ void relax_gwsim(benchmark::State& state, const std::string& name) {
   state.counters["it"] = res.iterations;
   state.counters["fact"] = res.factorizations;
   state.counters["viol_mm"] = res.max_wall_violation_mm;
+  state.counters["fine_viol_mm"] = relax::fine_wall_violation_mm(res.wire, *f.wall);
   state.counters["l_mm"] = f.wire.properties.segment_length_mm;
   state.counters["converged"] = res.status == relax::RelaxStatus::Converged ? 1 : 0;
 }

@@ -1680,6 +1680,26 @@ double max_wall_violation_mm(const navigation::Guidewire& wire, const WallDistan
   return v;
 }
 
+double fine_wall_violation_mm(const navigation::Guidewire& wire, const WallDistance& wall, double step_mm) {
+  require(std::isfinite(step_mm) && step_mm > 0, "step_mm", "must be > 0");
+  constexpr int kCoarse = 16;
+  const double slope = wall.max_slope();
+  const double r = wire.properties.radius_mm;
+  double worst = 0;
+  for (int i = navigation::first_free_joint(wire); i < wire.segment_count(); ++i) {
+    const Vec3 a = wire.joint_positions_mm[i], e = wire.joint_positions_mm[i + 1] - a;
+    const double length = e.norm();
+    auto value = [&](double u) { return wall.signed_distance_mm(a + u * e) + r; };
+    double top = -std::numeric_limits<double>::infinity();
+    for (int k = 0; k <= kCoarse; ++k) top = std::max(top, value(static_cast<double>(k) / kCoarse));
+    worst = std::max(worst, top);
+    if (top + 0.5 * slope * length / kCoarse < 0) continue;
+    const int fine = std::max(kCoarse, static_cast<int>(std::ceil(length / step_mm)));
+    for (int k = 0; k <= fine; ++k) worst = std::max(worst, value(static_cast<double>(k) / fine));
+  }
+  return worst;
+}
+
 RelaxResult relax(const navigation::Guidewire& input, const WallDistance& wall, const RelaxOptions& options) {
   const auto t0 = std::chrono::steady_clock::now();
   validate_input(input, options);

@@ -353,4 +353,11 @@ double relaxation_energy(const navigation::Guidewire& wire);
 /// points. For checks and reports.
 double max_wall_violation_mm(const navigation::Guidewire& wire, const WallDistance& wall, int samples_per_segment = 16);
 
+/// The same, sampled every `step_mm` along each free segment that can come that near the wall:
+/// an independent check of RelaxResult::max_wall_violation_mm, which a peak of the wall value
+/// between the relaxation's samples would escape. A segment is skipped when 16 even samples show
+/// that even a wall value changing as fast as the wall allows (WallDistance::max_slope) stays
+/// off the wire everywhere along it. Throws InvalidInputError for a step that is not > 0.
+double fine_wall_violation_mm(const navigation::Guidewire& wire, const WallDistance& wall, double step_mm = 1e-3);
+
 }  // namespace gwsim::relax
