@@ -77,10 +77,10 @@
 // model or not) and every bend is strictly inside its bound. When an inadmissible trial has a
 // segment's interior maximum past its bound at a parameter where the iterate models no peak, the
 // iterate's segment is searched once more around that parameter (brackets of 1e-3, 4e-3 and 1/16
-// of the segment): a peak there that takes more than half of the slack the iterate had for the
-// segment is one its samples missed (two creases microns apart under one segment of a faceted
-// mesh: the 8 samples bracket both and refine the lower, and every trial, however short, finds
-// the higher past the bound). The iterate's constraints are then built again with it (at most 4
+// of the segment): a peak there that comes near the wall (above -r - 0.02 l) and that the
+// iterate does not model is one its samples missed (two creases microns apart under one segment
+// of a faceted mesh: the 8 samples bracket both and refine the lower, and every trial, however
+// short, finds the higher past the bound). The iterate's constraints are then built again with it (at most 4
 // times an iterate), and every later evaluation of that segment searches there too. When the
 // constraints an inadmissible trial puts on or past their bound, each modelled as quadratic in the
 // step length (its value and slope at the iterate, its value at the trial), are back at the
