@@ -1665,18 +1665,24 @@ double relaxation_energy(const navigation::Guidewire& wire) {
   return navigation::bending_energy(wire) + home_spring_energy(wire);
 }
 
+namespace {
+// The largest signed distance + r of `samples` + 1 evenly spaced points of segment i.
+double largest_on_segment(const navigation::Guidewire& wire, const WallDistance& wall, int i, int samples) {
+  double top = -std::numeric_limits<double>::infinity();
+  for (int s = 0; s <= samples; ++s) {
+    const double u = static_cast<double>(s) / samples;
+    const Vec3 q = (1 - u) * wire.joint_positions_mm[i] + u * wire.joint_positions_mm[i + 1];
+    top = std::max(top, wall.signed_distance_mm(q) + wire.properties.radius_mm);
+  }
+  return top;
+}
+}  // namespace
+
 double max_wall_violation_mm(const navigation::Guidewire& wire, const WallDistance& wall, int samples) {
   require(samples >= 1, "samples_per_segment", "must be >= 1");
-  const int N = wire.segment_count();
-  const int first = navigation::first_free_joint(wire);
-  const double r = wire.properties.radius_mm;
   double v = 0;
-  for (int i = first; i < N; ++i)
-    for (int s = 0; s <= samples; ++s) {
-      const double u = static_cast<double>(s) / samples;
-      const Vec3 q = (1 - u) * wire.joint_positions_mm[i] + u * wire.joint_positions_mm[i + 1];
-      v = std::max(v, wall.signed_distance_mm(q) + r);
-    }
+  for (int i = navigation::first_free_joint(wire); i < wire.segment_count(); ++i)
+    v = std::max(v, largest_on_segment(wire, wall, i, samples));
   return v;
 }
 
@@ -1684,18 +1690,13 @@ double fine_wall_violation_mm(const navigation::Guidewire& wire, const WallDista
   require(std::isfinite(step_mm) && step_mm > 0, "step_mm", "must be > 0");
   constexpr int kCoarse = 16;
   const double slope = wall.max_slope();
-  const double r = wire.properties.radius_mm;
   double worst = 0;
   for (int i = navigation::first_free_joint(wire); i < wire.segment_count(); ++i) {
-    const Vec3 a = wire.joint_positions_mm[i], e = wire.joint_positions_mm[i + 1] - a;
-    const double length = e.norm();
-    auto value = [&](double u) { return wall.signed_distance_mm(a + u * e) + r; };
-    double top = -std::numeric_limits<double>::infinity();
-    for (int k = 0; k <= kCoarse; ++k) top = std::max(top, value(static_cast<double>(k) / kCoarse));
+    const double length = (wire.joint_positions_mm[i + 1] - wire.joint_positions_mm[i]).norm();
+    const double top = largest_on_segment(wire, wall, i, kCoarse);
     worst = std::max(worst, top);
     if (top + 0.5 * slope * length / kCoarse < 0) continue;
-    const int fine = std::max(kCoarse, static_cast<int>(std::ceil(length / step_mm)));
-    for (int k = 0; k <= fine; ++k) worst = std::max(worst, value(static_cast<double>(k) / fine));
+    worst = std::max(worst, largest_on_segment(wire, wall, i, std::max(kCoarse, static_cast<int>(std::ceil(length / step_mm)))));
   }
   return worst;
 }
