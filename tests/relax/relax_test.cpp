@@ -534,8 +534,10 @@ TEST(Relax, ReportedWallViolationFindsAPeakHiddenBetweenSamples) {
   o.max_iterations = 0;  // the start as it is: what the search reports of it
   const relax::RelaxResult res = relax::relax(wire, wall, o);
   EXPECT_NEAR(res.max_wall_violation_mm, past_mm, 1e-7);
-  // The independent check samples every micrometre: within slope x 0.5 um of the peak.
-  EXPECT_NEAR(relax::fine_wall_violation_mm(wire, wall), past_mm, 2.5 * 0.5e-3);
+  // The independent check samples every micrometre: one sample lies within 1 um left of the
+  // peak, on A (slope 0.05), so it reads the peak to 0.05 x 1 um. (The slope bound 2.5 x 0.5 um
+  // would allow more than the peak itself.)
+  EXPECT_NEAR(relax::fine_wall_violation_mm(wire, wall), past_mm, 0.05 * 1e-3);
   EXPECT_LE(relax::fine_wall_violation_mm(wire, wall), past_mm + 1e-12);
   EXPECT_THROW(relax::fine_wall_violation_mm(wire, wall, 0.0), InvalidInputError);
 }
