@@ -145,11 +145,13 @@ TEST(CenterlineFromSurface, DoesNotDependOnTheHeapsHistory) {
   for (std::size_t b = 0; b < first.branches.size(); ++b) EXPECT_EQ(first.branches[b].nodes, second.branches[b].nodes);
 }
 
-// Disabled: the end radius lands at 2.68-2.70 mm against 3.0 +- 0.3 depending on the build (the
-// skeleton is not bit-stable across binaries) — the cut rim of the open surface is irregular (its
-// vertices at 2.88 mm mean but its lowest point ~2.7 mm), and a node's radius is the minimum wall
-// distance. To be re-enabled once the end radius is measured robustly at open ends (issue note).
-TEST(CenterlineFromSurface, DISABLED_OpenEndedTubeReachesTheOpenings) {
+// The radius at an opening is the wall's, not the artificial cap's (which would put it below
+// 1 mm). The reference is the tube's own radius away from the ends, not the 3 mm of the model: a
+// 0.5 mm voxel staircase puts the surface's inscribed radius at about 2.75 mm, and the cut rim of
+// the open surface is irregular, so end radii of 2.68-2.72 mm are measured (the skeleton, and with
+// it the end node's position, is not bit-stable across builds). A 3.0 +- 0.3 reference passed or
+// failed by 0.02 mm depending on the build.
+TEST(CenterlineFromSurface, OpenEndedTubeReachesTheOpenings) {
   const TubeModel model = segmentation::straight_tube(30.0, 3.0, Eigen::Vector3d(0, 0, -5));
   Volume<float> grid;
   grid.spacing_mm = {0.5, 0.5, 0.5};
@@ -166,12 +168,23 @@ TEST(CenterlineFromSurface, DISABLED_OpenEndedTubeReachesTheOpenings) {
   ASSERT_EQ(c.branches.size(), 1u);
   const auto ends = c.end_nodes();
   ASSERT_EQ(ends.size(), 2u);
+  // The tube's own radius: the median over the nodes more than 5 mm from both openings.
+  std::vector<double> inner;
+  for (int n : c.branches[0].nodes) {
+    const double z = c.nodes[n].position_mm.z();
+    if (z > 5.0 && z < 15.0) inner.push_back(c.nodes[n].radius_mm);
+  }
+  ASSERT_GE(inner.size(), 5u);
+  std::nth_element(inner.begin(), inner.begin() + inner.size() / 2, inner.end());
+  const double tube_radius = inner[inner.size() / 2];
+  EXPECT_GT(tube_radius, 2.6);  // the 3 mm cylinder less at most about half a voxel diagonal
+  EXPECT_LE(tube_radius, 3.0);
   double zmin = 1e9, zmax = -1e9;
   for (int n : ends) {
     zmin = std::min(zmin, c.nodes[n].position_mm.z());
     zmax = std::max(zmax, c.nodes[n].position_mm.z());
     EXPECT_LT(c.nodes[n].position_mm.head<2>().norm(), 0.5);
-    EXPECT_NEAR(c.nodes[n].radius_mm, 3.0, 0.3);  // the wall, not the artificial cap
+    EXPECT_NEAR(c.nodes[n].radius_mm, tube_radius, 0.1);  // the wall, not the artificial cap
   }
   EXPECT_NEAR(zmin, 0.0, 1.0);
   EXPECT_NEAR(zmax, 20.0, 1.0);
