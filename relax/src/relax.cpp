@@ -419,49 +419,61 @@ int interior_max(const NearWall& wall, int segment, const Vec3& p0, const Vec3& 
 // Wall values above this are near the wall (mm): where a segment's search looks for peaks.
 double near_wall_level(const Problem& pb) { return -pb.r - 0.02 * pb.l; }
 
+// Segment a's entries of ws (its interior search), from its joints' values in ws, already
+// evaluated at P.
+void eval_segment(const Problem& pb, const NearWall& wall, const std::vector<Vec3>& P, WallState& ws, int a,
+                  const std::vector<double>* frozen_s2, const std::vector<double>* hints) {
+  const int n = pb.n, f = pb.f;
+  const double d0 = ws.joint_d[a], d1 = ws.joint_d[a + 1];
+  const Vec3& p0 = P[f + a];
+  const Vec3 e = P[f + a + 1] - p0;
+  ws.seg_max[a] = std::max(d0, d1);
+  ws.seg_interior[a] = 0;
+  ws.seg_s[a] = 0.5;
+  Peaks peaks;
+  const int found = interior_max(wall, a, p0, P[f + a + 1], d0, d1, ws.joint_g[a], ws.joint_g[a + 1], near_wall_level(pb),
+                                 peaks, hints != nullptr ? (*hints)[a] : std::numeric_limits<double>::quiet_NaN());
+  if (found >= 1) {
+    ws.seg_interior[a] = 1;
+    ws.seg_s[a] = peaks[0].s;
+    ws.seg_d[a] = peaks[0].d;
+    ws.seg_g[a] = peaks[0].g;
+    ws.seg_max[a] = std::max(ws.seg_max[a], ws.seg_d[a]);
+  }
+  for (int x = 0; x < kExtraCreases; ++x) {
+    ws.seg2_found[x * n + a] = 0;
+    ws.seg2_s[x * n + a] = 0.5;
+    ws.s2_d[x * n + a] = -std::numeric_limits<double>::infinity();
+  }
+  for (int x = 0; x + 1 < found; ++x) {
+    ws.seg2_found[x * n + a] = 1;
+    ws.seg2_s[x * n + a] = peaks[x + 1].s;
+    ws.seg2_d[x * n + a] = peaks[x + 1].d;
+    ws.seg2_g[x * n + a] = peaks[x + 1].g;
+  }
+  if (frozen_s2 != nullptr)
+    for (int x = 0; x < kExtraCreases; ++x)
+      if (std::isfinite((*frozen_s2)[x * n + a])) ws.s2_d[x * n + a] = wall.evaluate(p0 + (*frozen_s2)[x * n + a] * e, nullptr, a);
+}
+
 void eval_walls(const Problem& pb, const NearWall& wall, const std::vector<Vec3>& P, WallState& ws,
                 const std::vector<double>* frozen_s2 = nullptr, const std::vector<double>* hints = nullptr) {
   const int n = pb.n, f = pb.f;
   ws.joint_d.resize(n + 1);
   ws.joint_g.resize(n + 1);
-  ws.seg_s.assign(n, 0.5);
+  ws.seg_s.resize(n);
   ws.seg_d.resize(n);
   ws.seg_g.resize(n);
-  ws.seg_interior.assign(n, 0);
+  ws.seg_interior.resize(n);
   ws.seg_max.resize(n);
-  ws.seg2_found.assign(kExtraCreases * n, 0);
-  ws.seg2_s.assign(kExtraCreases * n, 0.5);
+  ws.seg2_found.resize(kExtraCreases * n);
+  ws.seg2_s.resize(kExtraCreases * n);
   ws.seg2_d.resize(kExtraCreases * n);
   ws.seg2_g.resize(kExtraCreases * n);
-  ws.s2_d.assign(kExtraCreases * n, -std::numeric_limits<double>::infinity());
-  const double near_level = near_wall_level(pb);
+  ws.s2_d.resize(kExtraCreases * n);
   for (int a = 0; a < n; ++a) wall.prepare(a, P[f + a], P[f + a + 1]);
   for (int a = 0; a <= n; ++a) ws.joint_d[a] = wall.evaluate(P[f + a], &ws.joint_g[a], std::min(a, n - 1));
-  for (int a = 0; a < n; ++a) {
-    const double d0 = ws.joint_d[a], d1 = ws.joint_d[a + 1];
-    const Vec3& p0 = P[f + a];
-    const Vec3 e = P[f + a + 1] - p0;
-    ws.seg_max[a] = std::max(d0, d1);
-    Peaks peaks;
-    const int found = interior_max(wall, a, p0, P[f + a + 1], d0, d1, ws.joint_g[a], ws.joint_g[a + 1], near_level, peaks,
-                                   hints != nullptr ? (*hints)[a] : std::numeric_limits<double>::quiet_NaN());
-    if (found >= 1) {
-      ws.seg_interior[a] = 1;
-      ws.seg_s[a] = peaks[0].s;
-      ws.seg_d[a] = peaks[0].d;
-      ws.seg_g[a] = peaks[0].g;
-      ws.seg_max[a] = std::max(ws.seg_max[a], ws.seg_d[a]);
-    }
-    for (int x = 0; x + 1 < found; ++x) {
-      ws.seg2_found[x * n + a] = 1;
-      ws.seg2_s[x * n + a] = peaks[x + 1].s;
-      ws.seg2_d[x * n + a] = peaks[x + 1].d;
-      ws.seg2_g[x * n + a] = peaks[x + 1].g;
-    }
-    if (frozen_s2 != nullptr)
-      for (int x = 0; x < kExtraCreases; ++x)
-        if (std::isfinite((*frozen_s2)[x * n + a])) ws.s2_d[x * n + a] = wall.evaluate(p0 + (*frozen_s2)[x * n + a] * e, nullptr, a);
-  }
+  for (int a = 0; a < n; ++a) eval_segment(pb, wall, P, ws, a, frozen_s2, hints);
 }
 
 Mat3 psd(const Mat3& H) {
@@ -712,11 +724,26 @@ class Solver {
             if (lin > 0) a_max = std::min(a_max, ftb * c.slack() / lin);
           }
         alpha = a_max;
+        probe_.clear();
         double next_alpha = 0;  // > 0: the next trial's step instead of half this one
         for (int ls = 0; ls < o_.max_line_search_steps; ++ls, alpha = next_alpha > 0 ? next_alpha : 0.5 * alpha) {
           next_alpha = 0;
           make_trial(P, alpha, trial);
           exact_energy(pb_, trial, true, es_t);
+          if (!probe_.empty()) {
+            bool failing = false;
+            const double a_probe = probe_step(trial, es_t, ws_t, ws, alpha, ftb, failing);
+            if (failing && remodels < kMaxRemodels && remodel_unseen_peak(P, ws, ws_t, &probe_)) {
+              ++remodels;
+              remodel = true;
+              break;
+            }
+            if (failing && a_probe >= 0.5 * alpha) {
+              if (debug_) std::fprintf(stderr, "  trial %d alpha %.3g: a probed bound still past\n", ls, alpha);
+              next_alpha = std::min(a_probe, 0.95 * alpha);
+              continue;
+            }
+          }
           eval_trial_walls(trial, ws_t);
           if (!admissible(es_t, ws_t)) {
             if (debug_)
@@ -743,8 +770,10 @@ class Solver {
             const double a_curved = curved_boundary_step(es_t, ws_t, ws, alpha, ftb);
             if (a_curved >= 0.5 * alpha) {
               next_alpha = std::min(a_curved, 0.95 * alpha);
+              record_probe(es_t, ws_t);
               continue;
             }
+            probe_.clear();
             // A step along curved walls leaves the lumen at second order: bring it back (what the
             // linear model meant) before giving up the step length. First the local correction
             // (no factorisation): the joints that lost more slack than predicted are moved back
@@ -1072,24 +1101,72 @@ class Solver {
   double curved_boundary_step(const ExactState& es_t, const WallState& ws_t, const WallState& ws, double alpha,
                               double ftb) const {
     double a_min = alpha;
-    auto limit = [&](double v0, double slope, double v_t, double bound) {
-      if (!(v_t >= bound)) return;
-      const double D = ftb * (bound - v0);
-      const double Q = (v_t - v0 - alpha * slope) / (alpha * alpha);
-      const double disc = slope * slope + 4 * Q * D;
-      const double den = slope + std::sqrt(std::max(disc, 0.0));
-      // The smallest positive root of v0 + a slope + a^2 Q = bound - (1 - ftb) (bound - v0).
-      a_min = std::min(a_min, D > 0 && disc >= 0 && den > 0 ? 2 * D / den : 0.0);
-    };
     // The bounds admissible() checks; a segment's largest value, whether S models it or not, with
     // S's slope when it does.
     for_each_trial_bound(es_t, ws_t, [&](int k, int b, double v_t, double bound) {
-      const Con& c = cons_[k][b];
-      if (k == kS) limit(ws.seg_max[b] + pb_.r, c.present && !c.penalty ? lin_change(c, b) : 0.0, v_t, bound);
-      else limit(c.v, lin_change(c, b), v_t, bound);
+      a_min = std::min(a_min, curved_root(k, b, v_t, bound, ws, alpha, ftb));
       return true;
     });
     return a_min < alpha ? a_min : 0.0;
+  }
+
+  // Bound (k, b)'s root for curved_boundary_step: the smallest positive root of
+  // v0 + a slope + a^2 Q = bound - (1 - ftb) (bound - v0), Q through the trial's value v_t at alpha;
+  // alpha when the trial keeps the bound, 0 when the model has no root.
+  double curved_root(int k, int b, double v_t, double bound, const WallState& ws, double alpha, double ftb) const {
+    if (!(v_t >= bound)) return alpha;
+    const Con& c = cons_[k][b];
+    const double v0 = k == kS ? ws.seg_max[b] + pb_.r : c.v;
+    const double slope = k == kS && !(c.present && !c.penalty) ? 0.0 : lin_change(c, b);
+    const double D = ftb * (bound - v0);
+    const double Q = (v_t - v0 - alpha * slope) / (alpha * alpha);
+    const double disc = slope * slope + 4 * Q * D;
+    const double den = slope + std::sqrt(std::max(disc, 0.0));
+    return D > 0 && disc >= 0 && den > 0 ? 2 * D / den : 0.0;
+  }
+
+  // The bounds the last inadmissible trial of this line search put on or past their bound, when
+  // it was shortened (curved_boundary_step): the next trial evaluates these first (probe_step),
+  // and is shortened again without the rest of its evaluation while one of them still fails.
+  // Crawls over a crease fail on the same segment for trial after trial (10 in a row on the
+  // phantom), each a whole evaluation of the wire otherwise.
+  void record_probe(const ExactState& es_t, const WallState& ws_t) {
+    probe_.clear();
+    for_each_trial_bound(es_t, ws_t, [&](int k, int b, double v_t, double bound) {
+      if (v_t >= bound) probe_.emplace_back(k, b);
+      return true;
+    });
+  }
+  // Evaluates the trial T at the bounds in probe_ only (into w, whose other entries keep the last
+  // full evaluation's values), then curved_boundary_step over those bounds: the step, and in
+  // `failing` whether one of them is still on or past its bound.
+  double probe_step(const std::vector<Vec3>& T, const ExactState& es_t, WallState& w, const WallState& ws,
+                    double alpha, double ftb, bool& failing) const {
+    const int n = pb_.n, f = pb_.f;
+    auto joint = [&](int a) {
+      const int hood = std::min(a, n - 1);
+      wall_.prepare(hood, T[f + hood], T[f + hood + 1]);
+      w.joint_d[a] = wall_.evaluate(T[f + a], &w.joint_g[a], hood);
+    };
+    double a_min = alpha;
+    failing = false;
+    for (const auto& [k, b] : probe_) {
+      double v_t, bound;
+      if (k == kS) {
+        joint(b);  // prepares the segment's own neighbourhood
+        joint(b + 1);
+        eval_segment(pb_, wall_, T, w, b, &frozen_s2_, &hints_);
+        v_t = w.seg_max[b] + pb_.r;
+        bound = seg_bound_[b];
+      } else {
+        if (k == kW) joint(b + 1);
+        v_t = value(k, b, es_t, w);
+        bound = cons_[k][b].bound;
+      }
+      failing = failing || v_t >= bound;
+      a_min = std::min(a_min, curved_root(k, b, v_t, bound, ws, alpha, ftb));
+    }
+    return a_min;
   }
 
   // a . dx of constraint (k, b) for the current step.
@@ -1438,11 +1515,16 @@ class Solver {
   // where the iterate (P, ws) models none: the iterate's segment is searched around that parameter,
   // and when it has a peak near the wall there that its model lacks, that parameter becomes the
   // segment's hint and ws is evaluated again (true: the constraints must be built again).
-  bool remodel_unseen_peak(const std::vector<Vec3>& P, WallState& ws, const WallState& ws_t) {
+  // With `only`, just the segments of its kS entries (a probed trial: the others are not evaluated).
+  bool remodel_unseen_peak(const std::vector<Vec3>& P, WallState& ws, const WallState& ws_t,
+                           const std::vector<std::pair<int, int>>* only = nullptr) {
     const int n = pb_.n, f = pb_.f;
     const double near_level = near_wall_level(pb_);
     bool changed = false;
-    for (int b = 0; b < n; ++b) {
+    const int count = only != nullptr ? static_cast<int>(only->size()) : n;
+    for (int i = 0; i < count; ++i) {
+      if (only != nullptr && (*only)[i].first != kS) continue;
+      const int b = only != nullptr ? (*only)[i].second : i;
       if (!seg_ok_[b] || !ws_t.seg_interior[b] || !(ws_t.seg_d[b] + pb_.r >= seg_bound_[b])) continue;
       const double s_t = ws_t.seg_s[b];
       auto modelled = [&](double s) {  // one of the iterate's peaks of the segment
@@ -1550,6 +1632,7 @@ class Solver {
   double energy_tol_;
   int size_ = 0;
   std::unique_ptr<detail::KktSystem> kkt_, kkt_projection_;
+  std::vector<std::pair<int, int>> probe_;  // (kind, block): record_probe
   std::vector<std::pair<int, int>> pattern_;  // of both
   std::vector<std::array<int, 9>> block_slots_;  // add_block's slots, in kkt_ and kkt_projection_ alike
   std::array<std::vector<Con>, kKinds> cons_;

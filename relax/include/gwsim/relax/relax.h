@@ -86,8 +86,12 @@
 // step length (its value and slope at the iterate, its value at the trial), are back at the
 // fraction to the boundary at a step at least half as long, the next trial takes that step (at
 // most 0.95 of this one): a
-// contact the step approaches curves to its bound before its tangent does. Otherwise (a joint
-// sliding along a curved wall leaves the lumen at second order) the trial is first corrected
+// contact the step approaches curves to its bound before its tangent does. That next trial
+// evaluates those bounds first, and while one of them is still on or past its bound (and the rule
+// again keeps at least half of the step) it is shortened the same way without evaluating the rest
+// of the wire (a crawl over a crease fails on one segment for trial after trial); it is also
+// checked for a missed peak there, as above. When the rule keeps less than half of the step (a
+// joint sliding along a curved wall leaves the lumen at second order), the trial is first corrected
 // locally: joint by joint from the fixed end, a joint whose wall value is worse than the linear
 // model predicted is moved on the sphere of radius l around its predecessor along the wall
 // gradient back to the predicted value (no factorisation; lengths stay exact); when a segment's
