@@ -419,6 +419,12 @@ int interior_max(const NearWall& wall, int segment, const Vec3& p0, const Vec3& 
 // Wall values above this are near the wall (mm): where a segment's search looks for peaks.
 double near_wall_level(const Problem& pb) { return -pb.r - 0.02 * pb.l; }
 
+// Joint a's wall value and gradient at P, through the neighbourhood of the segment it starts (the
+// last joint: of the one it ends), which must be prepared for P.
+void eval_joint(const Problem& pb, const NearWall& wall, const std::vector<Vec3>& P, WallState& ws, int a) {
+  ws.joint_d[a] = wall.evaluate(P[pb.f + a], &ws.joint_g[a], std::min(a, pb.n - 1));
+}
+
 // Segment a's entries of ws (its interior search), from its joints' values in ws, already
 // evaluated at P.
 void eval_segment(const Problem& pb, const NearWall& wall, const std::vector<Vec3>& P, WallState& ws, int a,
@@ -472,7 +478,7 @@ void eval_walls(const Problem& pb, const NearWall& wall, const std::vector<Vec3>
   ws.seg2_g.resize(kExtraCreases * n);
   ws.s2_d.resize(kExtraCreases * n);
   for (int a = 0; a < n; ++a) wall.prepare(a, P[f + a], P[f + a + 1]);
-  for (int a = 0; a <= n; ++a) ws.joint_d[a] = wall.evaluate(P[f + a], &ws.joint_g[a], std::min(a, n - 1));
+  for (int a = 0; a <= n; ++a) eval_joint(pb, wall, P, ws, a);
   for (int a = 0; a < n; ++a) eval_segment(pb, wall, P, ws, a, frozen_s2, hints);
 }
 
@@ -767,10 +773,10 @@ class Solver {
             // when that keeps at least half of it. The local correction below would instead kink
             // the chain at the joint, and the kink's energy fail Armijo (contacts forming joint by
             // joint along the helix: every such step was halved).
-            const double a_curved = curved_boundary_step(es_t, ws_t, ws, alpha, ftb);
+            // probe_: the bounds this trial fails, which the next (shorter) one evaluates first.
+            const double a_curved = curved_boundary_step(es_t, ws_t, ws, alpha, ftb, probe_);
             if (a_curved >= 0.5 * alpha) {
               next_alpha = std::min(a_curved, 0.95 * alpha);
-              record_probe(es_t, ws_t);
               continue;
             }
             probe_.clear();
@@ -1097,13 +1103,16 @@ class Solver {
   // The step length at which the constraints that the trial at `alpha` (evaluated in es_t, ws_t)
   // puts on or past their bound come back to the fraction `ftb` of their slack, each modelled
   // along the step as quadratic in the step length, through its value and slope at the iterate and
-  // its value at the trial; 0 when that model cannot say (no positive root below alpha).
+  // its value at the trial; 0 when that model cannot say (no positive root below alpha). `failing`
+  // gets those bounds, (kind, block).
   double curved_boundary_step(const ExactState& es_t, const WallState& ws_t, const WallState& ws, double alpha,
-                              double ftb) const {
+                              double ftb, std::vector<std::pair<int, int>>& failing) const {
     double a_min = alpha;
+    failing.clear();
     // The bounds admissible() checks; a segment's largest value, whether S models it or not, with
     // S's slope when it does.
     for_each_trial_bound(es_t, ws_t, [&](int k, int b, double v_t, double bound) {
+      if (v_t >= bound) failing.emplace_back(k, b);
       a_min = std::min(a_min, curved_root(k, b, v_t, bound, ws, alpha, ftb));
       return true;
     });
@@ -1125,18 +1134,11 @@ class Solver {
     return D > 0 && disc >= 0 && den > 0 ? 2 * D / den : 0.0;
   }
 
-  // The bounds the last inadmissible trial of this line search put on or past their bound, when
-  // it was shortened (curved_boundary_step): the next trial evaluates these first (probe_step),
-  // and is shortened again without the rest of its evaluation while one of them still fails.
-  // Crawls over a crease fail on the same segment for trial after trial (10 in a row on the
-  // phantom), each a whole evaluation of the wire otherwise.
-  void record_probe(const ExactState& es_t, const WallState& ws_t) {
-    probe_.clear();
-    for_each_trial_bound(es_t, ws_t, [&](int k, int b, double v_t, double bound) {
-      if (v_t >= bound) probe_.emplace_back(k, b);
-      return true;
-    });
-  }
+  // probe_: the bounds that the last inadmissible trial of this line search put on or past their
+  // bound, when it was shortened (curved_boundary_step). The next trial evaluates these first, and
+  // is shortened again without the rest of its evaluation while one of them still fails: crawls
+  // over a crease fail on the same segment for trial after trial (10 in a row on the phantom),
+  // each a whole evaluation of the wire otherwise.
   // Evaluates the trial T at the bounds in probe_ only (into w, whose other entries keep the last
   // full evaluation's values), then curved_boundary_step over those bounds: the step, and in
   // `failing` whether one of them is still on or past its bound.
@@ -1146,7 +1148,7 @@ class Solver {
     auto joint = [&](int a) {
       const int hood = std::min(a, n - 1);
       wall_.prepare(hood, T[f + hood], T[f + hood + 1]);
-      w.joint_d[a] = wall_.evaluate(T[f + a], &w.joint_g[a], hood);
+      eval_joint(pb_, wall_, T, w, a);
     };
     double a_min = alpha;
     failing = false;
@@ -1632,7 +1634,7 @@ class Solver {
   double energy_tol_;
   int size_ = 0;
   std::unique_ptr<detail::KktSystem> kkt_, kkt_projection_;
-  std::vector<std::pair<int, int>> probe_;  // (kind, block): record_probe
+  std::vector<std::pair<int, int>> probe_;  // (kind, block): probe_step
   std::vector<std::pair<int, int>> pattern_;  // of both
   std::vector<std::array<int, 9>> block_slots_;  // add_block's slots, in kkt_ and kkt_projection_ alike
   std::array<std::vector<Con>, kKinds> cons_;
