@@ -1086,15 +1086,16 @@ class Solver {
           c.z = std::clamp(c.z, zp * 1e-10, zp * 1e10);
         }
       }
-      // Wall curvature where the contact carries force (psd part: the Newton model stays convex).
+      // Wall curvature where the contact carries force (psd part: the Newton model stays convex),
+      // down to the wall's curvature depth.
       const double z_min = 1e-6 * h_scale_ * pb_.l;
       Con& cw = cons_[kW][b];
-      cw.has_hess = !cw.penalty && cw.z > z_min;
+      cw.has_hess = !cw.penalty && cw.z > z_min && cw.v - pb_.r >= -curvature_depth_;
       // The joint's queries went through the hood of the segment it starts (the last, of the one it ends).
       if (cw.has_hess) cw.hess = psd(wall_.hessian(P[j], std::min(b + 1, n - 1)));
       for (int k : {kS, kS2, kS3}) {
         Con& cs = cons_[k][b];
-        cs.has_hess = cs.present && !cs.penalty && cs.z > z_min;
+        cs.has_hess = cs.present && !cs.penalty && cs.z > z_min && cs.v - pb_.r >= -curvature_depth_;
         if (cs.has_hess) cs.hess = psd(wall_.hessian((1 - cs.s_param) * P[j - 1] + cs.s_param * P[j], b));
       }
     }
@@ -1650,6 +1651,7 @@ class Solver {
   ExactState es_soc_;  // make_trial's exact bends of a shaped tip
   double mu_ = 0, rho_ = 0;
   double h_scale_ = 1, e_scale_ = 1, eps_ = 1e-10;
+  double curvature_depth_ = wall_.wall.curvature_depth_mm();  // WallDistance::curvature_depth_mm
   int factorizations_ = 0;
   double ftb_ = 0.99;            // fraction to the boundary of the current step
   double last_slope_ = 0;        // merit slope of the last Newton step (debug output)

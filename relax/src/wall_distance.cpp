@@ -129,7 +129,8 @@ struct MeshWallDistance::Impl {
   MeshSign sign;
   double h = 1, inv_h = 1, half_diagonal = 0.5;
   static constexpr int kMaxCandidates = 2048;
-  static constexpr double kHessianStep = 0.1;  // of the mean edge (hessian)
+  static constexpr double kHessianStep = 0.1;     // of the mean edge (hessian)
+  static constexpr double kCurvatureDepth = 3.0;  // mean edges (curvature_depth_mm)
   // With a copy of its face's plane: a query reads its cell's list in order, not the faces at random.
   struct Candidate {
     Eigen::Vector3d normal;  // face_normals[face]
@@ -378,6 +379,13 @@ double MeshWallDistance::evaluate_near_wall(const Eigen::Vector3d& p, Eigen::Vec
 Eigen::Matrix3d MeshWallDistance::hessian(const Eigen::Vector3d& p) const {
   return central_difference_hessian(*this, p, Impl::kHessianStep * impl_->h);
 }
+
+// Deeper, a point's stencil has the same nearest face at all six points more often than not
+// (its Hessian exactly 0 on a flat stretch of wall), and each query scans the faces within about
+// its depth. Measured against the whole lumen (infinity) on the vmtk aorta bench and both
+// reproduce grids: 2, 2.5, 3, 4 and 6 mean edges; 3 was the fastest with the fewest changed
+// energies (see the relax notes).
+double MeshWallDistance::curvature_depth_mm() const { return Impl::kCurvatureDepth * impl_->h; }
 
 // ---------------------------------------------------------------------------------------------
 // The tube is the union of tapered capsules around the centerline segments, and its signed

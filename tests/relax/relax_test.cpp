@@ -308,6 +308,21 @@ TEST(Relax, MeshWallDistanceHessianSpreadsACreaseOverATenthOfAnEdge) {
   EXPECT_LT(wall.hessian(Vector3d(0.5, 0.3, 0.3 + 1.5 * step)).norm(), 1e-12);
 }
 
+TEST(Relax, MeshWallCurvatureDepthFollowsTheMeshResolution) {
+  // Three mean edges, in mm: twice the cube, twice the depth. Walls with a closed-form Hessian
+  // keep their curvature everywhere.
+  TriangleMesh cube;
+  for (int i = 0; i < 8; ++i) cube.vertices.emplace_back(i & 1, (i >> 1) & 1, (i >> 2) & 1);
+  cube.faces = {{0, 2, 1}, {1, 2, 3}, {4, 5, 6}, {5, 7, 6}, {0, 1, 4}, {1, 5, 4},
+                {2, 6, 3}, {3, 6, 7}, {0, 4, 2}, {2, 4, 6}, {1, 3, 5}, {3, 7, 5}};
+  const double mean_edge = (2 + std::sqrt(2.0)) / 3;
+  EXPECT_NEAR(relax::MeshWallDistance(cube).curvature_depth_mm(), 3 * mean_edge, 1e-12);
+  for (auto& v : cube.vertices) v *= 2;
+  EXPECT_NEAR(relax::MeshWallDistance(cube).curvature_depth_mm(), 6 * mean_edge, 1e-12);
+  const relax::CenterlineWallDistance tube(segmentation::torus_tube(30, 3, 2.0, 256).centerline());
+  EXPECT_EQ(tube.curvature_depth_mm(), std::numeric_limits<double>::infinity());
+}
+
 TEST(Relax, CenterlineWallDistanceIsTheTubeUnionAcrossAFork) {
   // A thin branch leaving a wide trunk: the distance is the union's (TubeModel's), continuous
   // across the fork, not the value of the nearest axis point (which jumps there).

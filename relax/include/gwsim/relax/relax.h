@@ -51,7 +51,8 @@
 //     [ H + sum (z/s) a a^T    A_L^T ] [ dp ]   [ -grad phi_mu ]
 //     [ A_L                    -eps  ] [ nu ] = [ -c_L         ]
 // H = Hessian of E (exact, positive semidefinite) + length curvature nu / l (either sign) +
-// z-weighted psd wall curvature (WallDistance::hessian) and bend curvature + a Levenberg term
+// z-weighted psd wall curvature (WallDistance::hessian, at constraints within the wall's
+// WallDistance::curvature_depth_mm of it) and bend curvature + a Levenberg term
 // tau I; A_L = the linearised segment lengths. H may be indefinite (compressed segments): as in
 // IPOPT, tau is raised until the factorisation has the inertia of a Hessian positive definite
 // on the linearised lengths (exactly one negative pivot per length row). Unknowns are interleaved per joint ([p_j, nu_j]) so the
@@ -141,6 +142,7 @@
 #include <Eigen/Core>
 
 #include <functional>
+#include <limits>
 #include <memory>
 #include <string>
 #include <vector>
@@ -197,6 +199,11 @@ class WallDistance {
   /// hessian(), answered from `hood` when it covers `p_mm` (the same matrix, bit for bit).
   /// Default: hessian().
   virtual Eigen::Matrix3d hessian_in(const WallNeighbourhood& hood, const Eigen::Vector3d& p_mm) const;
+  /// How deep inside the lumen (mm below the wall) the relaxation's Newton model still takes this
+  /// wall's curvature: deeper constraints carry only the barrier's small forces, and their
+  /// curvature term leaves the model's steps almost unchanged. Default: everywhere (infinity),
+  /// for walls whose hessian() costs about one query.
+  virtual double curvature_depth_mm() const { return std::numeric_limits<double>::infinity(); }
 };
 
 /// A WallDistance from a callable (e.g. segmentation::TubeModel::signed_distance in tests).
@@ -252,6 +259,9 @@ class MeshWallDistance final : public WallDistance {
   /// Central differences of the gradient with a step of a tenth of the mean edge (not 1e-4 mm):
   /// the curvature of a crease, where a faceted wall keeps all of it, shows within that distance.
   Eigen::Matrix3d hessian(const Eigen::Vector3d& p_mm) const override;
+  /// Three mean edges. hessian() costs six closest-point queries, each of which, at depth d,
+  /// scans the faces within about d of the point: deep ones cost the most and weigh the least.
+  double curvature_depth_mm() const override;
 
  private:
   struct Impl;
