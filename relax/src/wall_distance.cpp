@@ -381,10 +381,10 @@ Eigen::Matrix3d MeshWallDistance::hessian(const Eigen::Vector3d& p) const {
 }
 
 // Deeper, a point's stencil has the same nearest face at all six points more often than not
-// (its Hessian exactly 0 on a flat stretch of wall), and each query scans the faces within about
+// (its Hessian 0 to rounding on a flat stretch of wall), and each query scans the faces within about
 // its depth. Measured against the whole lumen (infinity) on the vmtk aorta bench and both
-// reproduce grids: 2, 2.5, 3, 4 and 6 mean edges; 3 was the fastest with the fewest changed
-// energies (see the relax notes).
+// reproduce grids at 2, 2.5, 3, 4 and 6 mean edges, 3 was the fastest (vmtk/50 6.7 -> 3.4 ms,
+// grids 11-16% less relaxation time) with energies within 0.1% of the whole lumen's.
 double MeshWallDistance::curvature_depth_mm() const { return Impl::kCurvatureDepth * impl_->h; }
 
 // ---------------------------------------------------------------------------------------------
