@@ -22,6 +22,15 @@ namespace {
 
 navigation::WireProperties torus_props(int segments) { return relax::fixtures::test_wire(segments, 1e-7, 500); }
 
+// The unit cube [0, 1]^3 as 12 triangles wound outward (mean edge (2 + sqrt 2) / 3).
+TriangleMesh unit_cube() {
+  TriangleMesh cube;
+  for (int i = 0; i < 8; ++i) cube.vertices.emplace_back(i & 1, (i >> 1) & 1, (i >> 2) & 1);
+  cube.faces = {{0, 2, 1}, {1, 2, 3}, {4, 5, 6}, {5, 7, 6}, {0, 1, 4}, {1, 5, 4},
+                {2, 6, 3}, {3, 6, 7}, {0, 4, 2}, {2, 4, 6}, {1, 3, 5}, {3, 7, 5}};
+  return cube;
+}
+
 }  // namespace
 
 TEST(Relax, TorusSettlesOnOuterWall) {
@@ -287,11 +296,7 @@ TEST(Relax, MeshWallDistanceGridAgreesWithTheTree) {
 TEST(Relax, MeshWallDistanceHessianSpreadsACreaseOverATenthOfAnEdge) {
   // Inside a unit cube (12 triangles, mean edge (2 + sqrt 2) / 3): zero on a face's flat part;
   // on the bisector of an edge, the jump of the gradient across the crease over twice the step.
-  TriangleMesh cube;
-  for (int i = 0; i < 8; ++i) cube.vertices.emplace_back(i & 1, (i >> 1) & 1, (i >> 2) & 1);
-  cube.faces = {{0, 2, 1}, {1, 2, 3}, {4, 5, 6}, {5, 7, 6}, {0, 1, 4}, {1, 5, 4},
-                {2, 6, 3}, {3, 6, 7}, {0, 4, 2}, {2, 4, 6}, {1, 3, 5}, {3, 7, 5}};
-  const relax::MeshWallDistance wall(cube);
+  const relax::MeshWallDistance wall(unit_cube());
   const double step = 0.1 * (2 + std::sqrt(2.0)) / 3;
   EXPECT_NEAR(wall.evaluate(Vector3d(0.5, 0.3, 0.3), nullptr), -0.3, 1e-15);
   // Nearest the face y = 0, more than a step from any other face's tie.
@@ -311,10 +316,7 @@ TEST(Relax, MeshWallDistanceHessianSpreadsACreaseOverATenthOfAnEdge) {
 TEST(Relax, MeshWallCurvatureDepthFollowsTheMeshResolution) {
   // Three mean edges, in mm: twice the cube, twice the depth. Walls with a closed-form Hessian
   // keep their curvature everywhere.
-  TriangleMesh cube;
-  for (int i = 0; i < 8; ++i) cube.vertices.emplace_back(i & 1, (i >> 1) & 1, (i >> 2) & 1);
-  cube.faces = {{0, 2, 1}, {1, 2, 3}, {4, 5, 6}, {5, 7, 6}, {0, 1, 4}, {1, 5, 4},
-                {2, 6, 3}, {3, 6, 7}, {0, 4, 2}, {2, 4, 6}, {1, 3, 5}, {3, 7, 5}};
+  TriangleMesh cube = unit_cube();
   const double mean_edge = (2 + std::sqrt(2.0)) / 3;
   EXPECT_NEAR(relax::MeshWallDistance(cube).curvature_depth_mm(), 3 * mean_edge, 1e-12);
   for (auto& v : cube.vertices) v *= 2;
