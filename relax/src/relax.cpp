@@ -419,10 +419,14 @@ int interior_max(const NearWall& wall, int segment, const Vec3& p0, const Vec3& 
 // Wall values above this are near the wall (mm): where a segment's search looks for peaks.
 double near_wall_level(const Problem& pb) { return -pb.r - 0.02 * pb.l; }
 
-// Joint a's wall value and gradient at P, through the neighbourhood of the segment it starts (the
-// last joint: of the one it ends), which must be prepared for P.
+// The neighbourhood joint a's queries go through: that of the segment it starts (the last joint:
+// of the one it ends).
+int joint_hood(const Problem& pb, int a) { return std::min(a, pb.n - 1); }
+
+// Joint a's wall value and gradient at P, through its neighbourhood (joint_hood), which must be
+// prepared for P.
 void eval_joint(const Problem& pb, const NearWall& wall, const std::vector<Vec3>& P, WallState& ws, int a) {
-  ws.joint_d[a] = wall.evaluate(P[pb.f + a], &ws.joint_g[a], std::min(a, pb.n - 1));
+  ws.joint_d[a] = wall.evaluate(P[pb.f + a], &ws.joint_g[a], joint_hood(pb, a));
 }
 
 // Segment a's entries of ws (its interior search), from its joints' values in ws, already
@@ -1089,13 +1093,13 @@ class Solver {
       // Wall curvature where the contact carries force (psd part: the Newton model stays convex),
       // down to the wall's curvature depth.
       const double z_min = 1e-6 * h_scale_ * pb_.l;
+      auto curved = [&](const Con& c) { return !c.penalty && c.z > z_min && c.v - pb_.r >= -curvature_depth_; };
       Con& cw = cons_[kW][b];
-      cw.has_hess = !cw.penalty && cw.z > z_min && cw.v - pb_.r >= -curvature_depth_;
-      // The joint's queries went through the hood of the segment it starts (the last, of the one it ends).
-      if (cw.has_hess) cw.hess = psd(wall_.hessian(P[j], std::min(b + 1, n - 1)));
+      cw.has_hess = curved(cw);
+      if (cw.has_hess) cw.hess = psd(wall_.hessian(P[j], joint_hood(pb_, b + 1)));
       for (int k : {kS, kS2, kS3}) {
         Con& cs = cons_[k][b];
-        cs.has_hess = cs.present && !cs.penalty && cs.z > z_min && cs.v - pb_.r >= -curvature_depth_;
+        cs.has_hess = cs.present && curved(cs);
         if (cs.has_hess) cs.hess = psd(wall_.hessian((1 - cs.s_param) * P[j - 1] + cs.s_param * P[j], b));
       }
     }
@@ -1145,9 +1149,9 @@ class Solver {
   // `failing` whether one of them is still on or past its bound.
   double probe_step(const std::vector<Vec3>& T, const ExactState& es_t, WallState& w, const WallState& ws,
                     double alpha, double ftb, bool& failing) const {
-    const int n = pb_.n, f = pb_.f;
+    const int f = pb_.f;
     auto joint = [&](int a) {
-      const int hood = std::min(a, n - 1);
+      const int hood = joint_hood(pb_, a);
       wall_.prepare(hood, T[f + hood], T[f + hood + 1]);
       eval_joint(pb_, wall_, T, w, a);
     };
@@ -1523,12 +1527,9 @@ class Solver {
                            const std::vector<std::pair<int, int>>* only = nullptr) {
     const int n = pb_.n, f = pb_.f;
     const double near_level = near_wall_level(pb_);
-    bool changed = false;
-    const int count = only != nullptr ? static_cast<int>(only->size()) : n;
-    for (int i = 0; i < count; ++i) {
-      if (only != nullptr && (*only)[i].first != kS) continue;
-      const int b = only != nullptr ? (*only)[i].second : i;
-      if (!seg_ok_[b] || !ws_t.seg_interior[b] || !(ws_t.seg_d[b] + pb_.r >= seg_bound_[b])) continue;
+    // Segment b: true when it has a missed peak (and now a hint there).
+    auto search = [&](int b) {
+      if (!seg_ok_[b] || !ws_t.seg_interior[b] || !(ws_t.seg_d[b] + pb_.r >= seg_bound_[b])) return false;
       const double s_t = ws_t.seg_s[b];
       auto modelled = [&](double s) {  // one of the iterate's peaks of the segment
         if (ws.seg_interior[b] && std::abs(ws.seg_s[b] - s) <= kHintSpacing) return true;
@@ -1536,7 +1537,7 @@ class Solver {
           if (ws.seg2_found[x * n + b] && std::abs(ws.seg2_s[x * n + b] - s) <= kHintSpacing) return true;
         return false;
       };
-      if (modelled(s_t)) continue;
+      if (modelled(s_t)) return false;
       Peaks peaks;
       const int found = interior_max(wall_, b, P[f + b], P[f + b + 1], ws.joint_d[b], ws.joint_d[b + 1], ws.joint_g[b],
                                      ws.joint_g[b + 1], near_level, peaks, s_t);
@@ -1544,14 +1545,20 @@ class Solver {
       // when it is the segment's largest, cannot cut a step).
       bool missed = false;
       for (int x = 0; x < found; ++x) missed = missed || (peaks[x].d > near_level && !modelled(peaks[x].s));
-      if (!missed) continue;
+      if (!missed) return false;
       hints_[b] = s_t;  // from now on every evaluation of the segment searches there
-      changed = true;
       if (debug_)
         for (int x = 0; x < found; ++x)
           std::fprintf(stderr, "  remodel segment %d hint %.6f: peak %d at %.6f, %.3g above the iterate's max (at %.6f)\n",
                        b, s_t, x, peaks[x].s, peaks[x].d - ws.seg_max[b], ws.seg_s[b]);
-    }
+      return true;
+    };
+    bool changed = false;
+    if (only == nullptr)
+      for (int b = 0; b < n; ++b) changed = search(b) || changed;
+    else
+      for (const auto& [k, b] : *only)
+        if (k == kS) changed = search(b) || changed;
     if (!changed) return false;
     eval_walls(pb_, wall_, P, ws, nullptr, &hints_);
     // The missed peak may be on or past the segment's bound: as for a start there, the bound moves
