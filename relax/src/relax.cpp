@@ -168,6 +168,17 @@ void exact_energy(const Problem& pb, const std::vector<Vec3>& P, bool need_rot, 
 }
 
 // ---------------------------------------------------------------------------------------------
+// A segment's interior maximum at a crease of the wall: the one-sided gradients' difference (the
+// side rising towards the crease less the falling one) and that of their slopes along the segment,
+// d/ds with s in [0, 1] (dm > 0), and the rising side's slope. dm = 0: not a crease (a smooth
+// maximum, or one the search did not refine). Along the segment the crease lies where the two
+// sides meet: a move of the segment shifts it by -dg . dq / dm, and the maximum rises with the
+// side that climbs to it, which the value at a frozen parameter does not see.
+struct Crease {
+  Vec3 dg = Vec3::Zero();
+  double dm = 0, m_rise = 0;
+};
+
 // Wall values along the free part of the chain.
 struct WallState {
   std::vector<double> joint_d;  // index j - f, j = f..N (j = f is fixed: only bounds segment f)
@@ -176,11 +187,13 @@ struct WallState {
   std::vector<char> seg_interior;  // that largest value lies strictly inside the segment
   std::vector<double> seg_s, seg_d;  // where (segment parameter) and what, when interior
   std::vector<Vec3> seg_g;           // gradient there
+  std::vector<Crease> seg_crease;    // and its crease
   // Further interior maxima (other creases under the same segment) that come near the wall.
   // Index x * n + a, x < kExtraCreases.
   std::vector<char> seg2_found;
   std::vector<double> seg2_s, seg2_d;
   std::vector<Vec3> seg2_g;
+  std::vector<Crease> seg2_crease;
   // The wall values at the parameters of the further maxima the barrier models (`frozen_s2`
   // given to eval_walls; -inf where none): each such constraint is a fixed point of the segment
   // between two models, so its value stays continuous along a line search.
@@ -254,6 +267,7 @@ void small_sort(It first, It last, Less less) {
 struct Peak {
   double s = 0.5, d = -std::numeric_limits<double>::infinity();
   Vec3 g = Vec3::Zero();
+  Crease crease;  // where the refinement ended on a crease
 };
 constexpr int kExtraCreases = 2;  // creases modelled under one segment besides its largest value
 constexpr double kHintSpacing = 1e-3;  // of the segment: peaks this close are one (hinted searches)
@@ -263,6 +277,7 @@ struct Sample {
   double s = 0, d = 0, m = 0;  // parameter, wall value, slope d/ds
   Vec3 g = Vec3::Zero();
 };
+Peak peak_at(const Sample& x) { return {x.s, x.d, x.g, Crease{}}; }
 
 int interior_max(const NearWall& wall, int segment, const Vec3& p0, const Vec3& p1, double d0, double d1,
                  const Vec3& g0, const Vec3& g1, double near_level, Peaks& peaks,
@@ -278,13 +293,13 @@ int interior_max(const NearWall& wall, int segment, const Vec3& p0, const Vec3& 
   };
   const Sample first{0.0, d0, g0.dot(e), g0}, last{1.0, d1, g1.dot(e), g1};
   const Sample mid = at(0.5);
-  Peak best{0.5, mid.d, mid.g};
+  Peak best = peak_at(mid);
   const double A = 2 * d0 - 4 * mid.d + 2 * d1, B = -3 * d0 + 4 * mid.d - d1;
   if (A < 0) {
     const double s = -B / (2 * A);
     if (s > 0.02 && s < 0.98 && std::abs(s - 0.5) > 1e-3) {
       const Sample x = at(s);
-      if (x.d > best.d) best = {x.s, x.d, x.g};
+      if (x.d > best.d) best = peak_at(x);
     }
   }
   std::array<Peak, 2 * K> found{};  // the brackets', the hidden ones' (below), the hint's
@@ -312,19 +327,20 @@ int interior_max(const NearWall& wall, int segment, const Vec3& p0, const Vec3& 
     // samples give the one-sided gradients.
     const double stop_width = 1e-7 / std::max(e.norm(), 1e-12);
     auto refine = [&](Sample lo, Sample hi) {
-      Peak local{lo.d >= hi.d ? lo.s : hi.s, std::max(lo.d, hi.d), lo.d >= hi.d ? lo.g : hi.g};
+      Peak local = peak_at(lo.d >= hi.d ? lo : hi);
       for (int it = 0; it < 30 && hi.s - lo.s > stop_width; ++it) {
         double s = (hi.d - lo.d + lo.m * lo.s - hi.m * hi.s) / (lo.m - hi.m);
         const double w = hi.s - lo.s;
         if (!(s > lo.s + 0.05 * w && s < hi.s - 0.05 * w)) s = 0.5 * (lo.s + hi.s);
         const Sample x = at(s);
-        if (x.d > local.d) local = {x.s, x.d, x.g};
+        if (x.d > local.d) local = peak_at(x);
         if (x.m > 0) lo = x;
         else if (x.m < 0) hi = x;
         else return local;  // stationary: a smooth maximum, its own gradient
       }
       const double lambda = -hi.m / (lo.m - hi.m);
       local.g = lambda * lo.g + (1 - lambda) * hi.g;
+      local.crease = {lo.g - hi.g, lo.m - hi.m, lo.m};
       return local;
     };
     // Every rise-to-fall between neighbouring samples holds a local maximum (a crease can hide
@@ -374,14 +390,14 @@ int interior_max(const NearWall& wall, int segment, const Vec3& p0, const Vec3& 
         }
         if (sp.depth == 0 || !creased(sp.lo, sp.hi)) continue;
         const Sample x = at(0.5 * (sp.lo.s + sp.hi.s));
-        if (x.d > best.d) best = {x.s, x.d, x.g};
+        if (x.d > best.d) best = peak_at(x);
         stack[top++] = {x, sp.hi, sp.depth - 1};
         stack[top++] = {sp.lo, x, sp.depth - 1};
       }
     }
     // No sample above the largest value found (a peak near it was missed: it is at least that).
     for (int k = 1; k < K; ++k)
-      if (v[k].d > best.d) best = {v[k].s, v[k].d, v[k].g};
+      if (v[k].d > best.d) best = peak_at(v[k]);
     // A peak that a trial found at `hint`, where the samples above may bracket it together with a
     // nearby lower one and refine that instead (two creases microns apart under one segment of a
     // faceted mesh): bracketed on its own, as narrowly as its slopes allow.
@@ -448,6 +464,7 @@ void eval_segment(const Problem& pb, const NearWall& wall, const std::vector<Vec
     ws.seg_s[a] = peaks[0].s;
     ws.seg_d[a] = peaks[0].d;
     ws.seg_g[a] = peaks[0].g;
+    ws.seg_crease[a] = peaks[0].crease;
     ws.seg_max[a] = std::max(ws.seg_max[a], ws.seg_d[a]);
   }
   for (int x = 0; x < kExtraCreases; ++x) {
@@ -460,6 +477,7 @@ void eval_segment(const Problem& pb, const NearWall& wall, const std::vector<Vec
     ws.seg2_s[x * n + a] = peaks[x + 1].s;
     ws.seg2_d[x * n + a] = peaks[x + 1].d;
     ws.seg2_g[x * n + a] = peaks[x + 1].g;
+    ws.seg2_crease[x * n + a] = peaks[x + 1].crease;
   }
   if (frozen_s2 != nullptr)
     for (int x = 0; x < kExtraCreases; ++x)
@@ -474,12 +492,14 @@ void eval_walls(const Problem& pb, const NearWall& wall, const std::vector<Vec3>
   ws.seg_s.resize(n);
   ws.seg_d.resize(n);
   ws.seg_g.resize(n);
+  ws.seg_crease.resize(n);
   ws.seg_interior.resize(n);
   ws.seg_max.resize(n);
   ws.seg2_found.resize(kExtraCreases * n);
   ws.seg2_s.resize(kExtraCreases * n);
   ws.seg2_d.resize(kExtraCreases * n);
   ws.seg2_g.resize(kExtraCreases * n);
+  ws.seg2_crease.resize(kExtraCreases * n);
   ws.s2_d.resize(kExtraCreases * n);
   for (int a = 0; a < n; ++a) wall.prepare(a, P[f + a], P[f + a + 1]);
   for (int a = 0; a <= n; ++a) eval_joint(pb, wall, P, ws, a);
@@ -525,6 +545,7 @@ struct Con {
   bool penalty = false;
   bool has_hess = false;
   Mat3 hess;  // psd curvature of v (walls) at the current iterate, when it matters
+  Crease crease;  // a segment maximum's, at the current iterate
   double slack() const { return bound - v; }
 };
 
@@ -535,6 +556,7 @@ constexpr double kHoodRadius = 1.0;  // segment lengths
 constexpr std::size_t kStallSteps = 20;
 constexpr int kMaxRemodels = 4;  // per iterate (remodel_unseen_peak)
 constexpr int kRestoreSteps = 100;
+constexpr double kCreaseShift = 0.01;  // of the segment: the crease model's reach (see segment_value_at_trial)
 
 class Solver {
  public:
@@ -1042,6 +1064,7 @@ class Solver {
         if (c.present) {
           const double s = ws.seg_s[b];
           c.s_param = s;
+          c.crease = ws.seg_crease[b];
           c.v = ws.seg_d[b] + pb_.r;
           c.a = {Vec3::Zero(), b >= 1 ? Vec3((1 - s) * ws.seg_g[b]) : Vec3::Zero(), s * ws.seg_g[b]};
           if (!c.penalty && !was) c.z = mu_ / c.slack();
@@ -1060,6 +1083,7 @@ class Solver {
         if (c.present) {
           const double s = ws.seg2_s[q];
           c.s_param = s;
+          c.crease = ws.seg2_crease[q];
           frozen_s2_[q] = s;
           ws.s2_d[q] = ws.seg2_d[q];
           c.v = ws.seg2_d[q] + pb_.r;
@@ -1426,7 +1450,7 @@ class Solver {
           const int j = f + 1 + b;
           double v;
           if (k == kW) v = wall_.evaluate(Q[j], nullptr, b) + pb_.r;
-          else if (is_segment_kind(k)) v = wall_.evaluate((1 - c.s_param) * Q[j - 1] + c.s_param * Q[j], nullptr, b) + pb_.r;
+          else if (is_segment_kind(k)) v = segment_value_at_trial(c, P, Q, j, b);
           else if (pb_.shaped) v = bend_value(b, es_soc_);
           else v = pb_.s_theta * (chord(pb_, Q, rot_T_[b], j - 1).squaredNorm() - pb_.u_max);
           const double delta = v - (c.v + alpha * lin_change(c, b));  // the linear model's miss
@@ -1448,6 +1472,27 @@ class Solver {
       }
     }
     out.swap(Q);
+  }
+
+  // Segment constraint c's value at the trial Q (segment j - 1 .. j, neighbourhood b), for the
+  // second-order correction: the wall value at its frozen parameter, plus, at a crease, the rise
+  // of the maximum as the crease shifts along the segment (from the two sides' linear models at
+  // the iterate P). Without it the correction misses what a contact sliding over a crease gains
+  // at second order, and every full step's trial fails there by a few tenths of a micrometre
+  // (phantom/1000: a dozen iterations of shortened steps over one crease). Only for shifts within
+  // kCreaseShift of the segment: beyond, the linear sides are no model (a coarse mesh's facets end
+  // and others take over).
+  double segment_value_at_trial(const Con& c, const std::vector<Vec3>& P, const std::vector<Vec3>& Q, int j, int b) const {
+    const double sp = c.s_param;
+    const double frozen = wall_.evaluate((1 - sp) * Q[j - 1] + sp * Q[j], nullptr, b) + pb_.r;
+    const Crease& cr = c.crease;
+    if (!(cr.dm > 0)) return frozen;
+    const Vec3 dq = (1 - sp) * (Q[j - 1] - P[j - 1]) + sp * (Q[j] - P[j]);
+    const double shift = -cr.dg.dot(dq) / cr.dm;
+    if (!(std::abs(shift) <= kCreaseShift)) return frozen;
+    // Crease ahead (shift > 0): the frozen point lies on the rising side, and the maximum is up
+    // that side; behind: on the falling side (slope m_rise - dm < 0), up that side backwards.
+    return frozen + shift * (shift > 0 ? cr.m_rise : cr.m_rise - cr.dm);
   }
 
   // Moves the trial `T` (exactly evaluated in es_t, ws_t) so that every wall, segment and bend

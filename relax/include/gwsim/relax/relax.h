@@ -72,7 +72,9 @@
 // not straight lines), then gets one second-order correction with the same factorisation (the
 // residuals of the strongly weighted constraints at that trial point, none when none misses its
 // linear model; a segment constraint's only towards the wall, as its value at the frozen
-// parameter is below the maximum once that moves along a crease) and is re-laid again (lengths
+// parameter is below the maximum once that moves along a crease; at a crease that value plus the
+// maximum's rise as the crease shifts along the segment, from the two sides' gradients at the
+// iterate, for shifts up to 1% of the segment) and is re-laid again (lengths
 // exact by construction). A trial is admissible
 // only when every free joint, every free segment (its maximum, found as for S, whether S is in the
 // model or not) and every bend is strictly inside its bound. When an inadmissible trial has a
