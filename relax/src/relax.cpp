@@ -556,6 +556,7 @@ constexpr double kHoodRadius = 1.0;  // segment lengths
 constexpr std::size_t kStallSteps = 20;
 constexpr int kMaxRemodels = 4;  // per iterate (remodel_unseen_peak)
 constexpr int kRestoreSteps = 100;
+constexpr double kLevenbergChain = 50;  // free joints: beyond, a lower Levenberg floor (run)
 constexpr double kCreaseShift = 0.01;  // of the segment: the crease model's reach (see segment_value_at_trial)
 
 class Solver {
@@ -616,7 +617,13 @@ class Solver {
     mu_ = 1e-4 * e_scale_;
     const double mu_min = 1e-11 * e_scale_;
     double tau = 1e-9 * h_scale_;
-    const double tau_min = tau;
+    // The Levenberg floor, lower on long chains: their softest bending modes (waves as long as
+    // the wire) stiffen as n^-4 against h_scale, and a floor above them slows those modes to a
+    // linear rate tau / (tau + stiffness) while every step is full (phantom/1000 ended on 8 full
+    // steps each 0.77 of the last). Powers 1.5 to 3 of 50 / n measured alike, 1 doubled
+    // phantom/1000's factorisations; a floor of 1e-11 or 1e-13 at every n cost the reproduce
+    // grids, whose chains are below 50 free joints.
+    const double tau_min = tau * std::pow(std::min(1.0, kLevenbergChain / pb_.n), 2);
     iterations = 0;
     factorizations_ = 0;
     last_step = 0;
