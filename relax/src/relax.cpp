@@ -750,8 +750,12 @@ class Solver {
         }
         const bool at_floor = feasible && mu_ <= mu_min;
         // Step length: the cap on a joint's move and the fraction to the boundary of the
-        // linearised barrier constraints.
-        const double max_step = o_.max_step_mm > 0 ? o_.max_step_mm : 4.0 * pb_.l;
+        // linearised barrier constraints. The cap is 4 segment lengths or 4 wire radii, the longer:
+        // a wire of short segments slides millimetres along the vessel before it settles, and
+        // the segments are re-laid at their lengths in every trial, so it is the walls' models
+        // (on the scale of r), not the chain's, that limit such a step (at 4 l alone phantom/1000
+        // spent 6 iterations moving 0.45 mm each).
+        const double max_step = o_.max_step_mm > 0 ? o_.max_step_mm : 4.0 * std::max(pb_.l, pb_.r);
         double a_max = move > max_step ? max_step / move : 1.0;
         const double ftb = std::max(0.99, 1.0 - mu_ / e_scale_);
         ftb_ = ftb;
@@ -1862,8 +1866,8 @@ RelaxResult relax(const navigation::Guidewire& input, const WallDistance& wall, 
   const double step_tol = options.step_tolerance_mm >= 0 ? options.step_tolerance_mm : hs.tolerance_mm;
 
   std::vector<Vec3> P = res.wire.joint_positions_mm;
-  // Deeper than this no constraint can come near its bound within a step (steps move a joint
-  // at most 4 l, segments reach l / 2 beyond their ends).
+  // Deeper than this a constraint is far from its bound for the Newton model (a step moves a
+  // joint at most 4 max(l, r), and every trial is checked with exact values near the wall).
   const NearWall near_wall{wall, pb.r + 2.0 * pb.l + 1.0};
   if (pb.n <= 0 || (pb.k == 0.0 && pb.kh == 0.0)) {
     res.status = RelaxStatus::NothingToRelax;

@@ -67,7 +67,7 @@
 // mu <- max(1e-11 e_s, min(mu / 5, mu^1.5)). The multipliers take the fraction-
 // to-the-boundary step and stay within 1e10 of mu / slack.
 // Line search on phi_mu (Armijo), from the largest step that keeps the linearised slacks >= 1% of
-// theirs and moves no joint more than max_step_mm (4 l): every segment of x + alpha dx is first
+// theirs and moves no joint more than max_step_mm (4 max(l, r)): every segment of x + alpha dx is first
 // re-laid at length l along its new direction (so a turning stretch of chain moves along arcs,
 // not straight lines), then gets one second-order correction with the same factorisation (the
 // residuals of the strongly weighted constraints at that trial point, none when none misses its
@@ -316,7 +316,7 @@ struct RelaxOptions {
   double wall_tolerance_mm = 1e-5;     ///< accepted approach past r to the wall (mm); the barrier keeps
                                        ///< contacts within half of it
   double angle_tolerance_rad = 1e-6;   ///< accepted bend past theta_max (rad)
-  double max_step_mm = -1.0;           ///< cap on one step's largest joint move; < 0: 4 l
+  double max_step_mm = -1.0;           ///< cap on one step's largest joint move; < 0: 4 max(l, r)
   int max_active_set_iterations = 10;  ///< unused since the interior-point solver (kept for compatibility)
   int max_line_search_steps = 12;      ///< step halvings before a Levenberg retry
   bool second_order_correction = true; ///< correct trials with their length / strong-constraint residuals
