@@ -556,7 +556,7 @@ constexpr double kHoodRadius = 1.0;  // segment lengths
 constexpr std::size_t kStallSteps = 20;
 constexpr int kMaxRemodels = 4;  // per iterate (remodel_unseen_peak)
 constexpr int kRestoreSteps = 100;
-constexpr double kLevenbergChain = 50;  // free joints: beyond, a lower Levenberg floor (run)
+constexpr double kLevenbergChain = 50;  // free joints: beyond, a lower Levenberg floor (Solver::run)
 constexpr double kCreaseShift = 0.01;  // of the segment: the crease model's reach (see segment_value_at_trial)
 
 class Solver {
