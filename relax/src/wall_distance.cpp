@@ -11,8 +11,9 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
+#include <deque>
 #include <limits>
-#include <unordered_map>
+#include <memory>
 #include <utility>
 #include <vector>
 
@@ -109,17 +110,23 @@ double CallableWallDistance::evaluate(const Eigen::Vector3d& p, Eigen::Vector3d*
   return v;
 }
 
-// Closest-point queries through a lazily filled grid of candidate faces. For a cell of centre c
+// Closest-point queries through lazily filled grids of candidate faces. For a cell of centre c
 // and half diagonal e whose centre lies D from the surface, the face nearest to any point of the
 // cell lies within D + 2e of c (it is within D + e of the point): those faces are the cell's
 // candidates, listed by distance from c, and a query at t from c scans them until a face's
 // distance less t exceeds the best found (instead of walking the AABB tree, which, for points a
 // few millimetres inside a wide lumen, visits the many faces at about the same distance: 20-30 us
-// a query on the patient aorta). The lists are gathered from a fixed binning of the faces (cells
-// of twice the mean edge), not the tree. Cells whose lists would be very long (far inside a wide
-// lumen) keep using the tree, or, for evaluate_near_wall, answer -depth when all their points
-// are deeper. The contents of a cell are a pure function of the cell, so answers do not depend on
-// the order of the queries.
+// a query on the patient aorta). Two grids: coarse cells of the mean edge, whose lists come from
+// a fixed binning of the faces (cells of twice the mean edge), and fine cells an eighth as wide,
+// each inside one coarse cell. A query scans about the faces within D + 2e of its cell's centre,
+// so a fine cell's list answers with a few (bench_relax vmtk/50: 3.7 -> 1.9 ms). A fine cell is
+// listed from its coarse cell's list, which holds all of its candidates (those within D_c + 2 e_c
+// of the fine centre lie within D_p + 2 e_p of the coarse one, as |c - c_p| <= e_p - e_c and
+// D_c <= D_p + |c - c_p|); until it has been queried a few times its queries take the coarse
+// list (answering()). Either list gives the same answer. Cells whose lists would be very long
+// (far inside a wide lumen) keep using the tree, or, for evaluate_near_wall, answer -depth when
+// all their points are deeper. The contents of a cell are a pure function of the cell, so
+// answers do not depend on the order of the queries.
 struct MeshWallDistance::Impl {
   geometry::SurfaceDistance surface;
   std::vector<Eigen::Vector3d> vertices;
@@ -127,10 +134,14 @@ struct MeshWallDistance::Impl {
   std::vector<Eigen::Vector3d> face_normals;  // unit, pointing out of the lumen
   std::vector<double> face_offsets;           // n . a: a face's plane is n . x = offset
   MeshSign sign;
-  double h = 1, inv_h = 1, half_diagonal = 0.5;
   static constexpr int kMaxCandidates = 2048;
+  static constexpr int kSplit = 8;                // fine cells along a coarse cell's edge
+  static constexpr int kColdQueries = 8;          // a fine cell's queries before it is listed
   static constexpr double kHessianStep = 0.1;     // of the mean edge (hessian)
   static constexpr double kCurvatureDepth = 3.0;  // mean edges (curvature_depth_mm)
+  double h = 1;                                    // mean edge: the coarse cells' width
+  double fine = 0.25, inv_fine = 4;                // the fine cells' width
+  double half_diagonal = 0.5, coarse_half_diagonal = 0.5;
   // With a copy of its face's plane: a query reads its cell's list in order, not the faces at random.
   struct Candidate {
     Eigen::Vector3d normal;  // face_normals[face]
@@ -142,11 +153,62 @@ struct MeshWallDistance::Impl {
     Eigen::Vector3d centre{0, 0, 0};
     double centre_distance = 0;  // unsigned distance of the centre to the surface
     bool centre_inside = false;
-    bool indexable = true;  // within the 21-bit key range
-    int begin = 0, count = -1;  // candidate range; -1: not listed yet, -2: too many (use the tree)
+    bool indexable = true;      // within the 21-bit key range
+    int queries = 0;            // a fine cell's queries answered from its coarse cell's list
+    const Candidate* list = nullptr;  // its candidates, in a chunk of `candidates`
+    int count = -1;                   // how many; -1: not listed yet, -2: too many (use the tree)
+    Cell* coarse = nullptr;     // a fine cell's coarse cell (CellMap keeps cells in place)
   };
-  mutable std::unordered_map<std::uint64_t, Cell> cells;
-  mutable std::vector<Candidate> candidates;
+  // Cells by key: open addressing (linear probing, a power-of-two table at most half full) over
+  // a deque that keeps each cell where it was made. A query looks its cell up every time, and
+  // std::unordered_map's division and node walk cost more than its scan of a fine cell's list.
+  class CellMap {
+   public:
+    Cell* find(std::uint64_t key) const {
+      if (slots_.empty()) return nullptr;
+      for (std::size_t i = slot_of(key);; i = (i + 1) & (slots_.size() - 1)) {
+        if (slots_[i].key == key + 1) return slots_[i].cell;
+        if (slots_[i].key == 0) return nullptr;
+      }
+    }
+    Cell& insert(std::uint64_t key, const Cell& cell) {
+      if (2 * (store_.size() + 1) > slots_.size()) grow();
+      Cell& made = store_.emplace_back(cell);
+      place(key, &made);
+      return made;
+    }
+
+   private:
+    struct Slot {
+      std::uint64_t key = 0;  // the cell's key + 1; 0: empty
+      Cell* cell = nullptr;
+    };
+    std::size_t slot_of(std::uint64_t key) const {
+      return static_cast<std::size_t>((key * 0x9E3779B97F4A7C15ULL) >> shift_);
+    }
+    void place(std::uint64_t key, Cell* cell) {
+      std::size_t i = slot_of(key);
+      while (slots_[i].key != 0) i = (i + 1) & (slots_.size() - 1);
+      slots_[i] = {key + 1, cell};
+    }
+    void grow() {
+      std::vector<Slot> old = std::move(slots_);
+      const std::size_t size = std::max<std::size_t>(1024, 2 * old.size());
+      slots_.assign(size, Slot{});
+      shift_ = 64 - static_cast<int>(std::log2(static_cast<double>(size)) + 0.5);
+      for (const Slot& s : old)
+        if (s.key != 0) place(s.key - 1, s.cell);
+    }
+    std::vector<Slot> slots_;
+    std::deque<Cell> store_;
+    int shift_ = 64;
+  };
+  mutable CellMap cells, coarse_cells;
+  // The lists, in chunks that never move (a growing vector's copies cost more than filling the
+  // lists on a first relaxation).
+  static constexpr int kChunk = 16384;
+  mutable std::vector<std::unique_ptr<Candidate[]>> candidates;
+  mutable int chunk_used = kChunk;
   // The binning: cells of `bin` mm, each with the faces whose bounding box meets it (CSR).
   double bin = 1, inv_bin = 1;
   Eigen::Vector3d bin_origin{0, 0, 0};
@@ -175,11 +237,13 @@ struct MeshWallDistance::Impl {
       for (auto& n : face_normals) n = -n;
     face_offsets.resize(mesh.faces.size());
     for (std::size_t i = 0; i < mesh.faces.size(); ++i) face_offsets[i] = face_normals[i].dot(mesh.vertices[mesh.faces[i][0]]);
-    // Cells of the mean edge: near the wall a cell then lists a few dozen faces (smaller cells
-    // list fewer but cost more to fill than they save on the generated phantom).
+    // Coarse cells of the mean edge: near the wall one lists a few dozen faces, cheap to gather
+    // from the bins.
     h = std::clamp(1.0 * edge_sum / (3.0 * static_cast<double>(mesh.faces.size())), 0.05, 5.0);
-    inv_h = 1.0 / h;
-    half_diagonal = 0.5 * std::sqrt(3.0) * h;
+    fine = h / kSplit;
+    inv_fine = kSplit / h;
+    half_diagonal = 0.5 * std::sqrt(3.0) * fine;
+    coarse_half_diagonal = 0.5 * std::sqrt(3.0) * h;
     build_bins(mesh);
   }
 
@@ -267,11 +331,27 @@ struct MeshWallDistance::Impl {
     return (p - point).dot(face_normals[static_cast<std::size_t>(face)]) < 0 ? -1.0 : 1.0;
   }
 
+  static std::uint64_t key_of(long x, long y, long z) {
+    return (static_cast<std::uint64_t>(x & 0x1FFFFF) << 42) | (static_cast<std::uint64_t>(y & 0x1FFFFF) << 21) |
+           static_cast<std::uint64_t>(z & 0x1FFFFF);
+  }
+  static long floor_div(long a, long b) { return a >= 0 ? a / b : -((-a + b - 1) / b); }
+
+  Cell& coarse_cell(long x, long y, long z) const {
+    const std::uint64_t key = key_of(x, y, z);
+    if (Cell* found = coarse_cells.find(key)) return *found;
+    Cell cell;
+    cell.centre = Eigen::Vector3d((x + 0.5) * h, (y + 0.5) * h, (z + 0.5) * h);
+    const geometry::SurfaceDistance::Closest c = surface.closest(cell.centre);
+    cell.centre_distance = c.distance_mm;
+    cell.centre_inside = sign_of(cell.centre, c.point_mm, c.face) < 0;
+    return coarse_cells.insert(key, cell);
+  }
+
+  // The fine cell of p (its centre distance not yet known: list_fine()).
   Cell& cell_of(const Eigen::Vector3d& p) const {
-    const long x = static_cast<long>(std::floor(p.x() * inv_h)), y = static_cast<long>(std::floor(p.y() * inv_h)),
-               z = static_cast<long>(std::floor(p.z() * inv_h));
-    const std::uint64_t key = (static_cast<std::uint64_t>(x & 0x1FFFFF) << 42) |
-                              (static_cast<std::uint64_t>(y & 0x1FFFFF) << 21) | static_cast<std::uint64_t>(z & 0x1FFFFF);
+    const long x = static_cast<long>(std::floor(p.x() * inv_fine)), y = static_cast<long>(std::floor(p.y() * inv_fine)),
+               z = static_cast<long>(std::floor(p.z() * inv_fine));
     const bool indexable = std::abs(x) < (1L << 20) && std::abs(y) < (1L << 20) && std::abs(z) < (1L << 20);
     if (!indexable) {
       static thread_local Cell far;  // beyond the key range: the tree, every time
@@ -280,52 +360,124 @@ struct MeshWallDistance::Impl {
       far.count = -2;
       return far;
     }
-    const auto it = cells.find(key);
-    if (it != cells.end()) return it->second;
+    const std::uint64_t key = key_of(x, y, z);
+    if (Cell* found = cells.find(key)) return *found;
     Cell cell;
-    cell.centre = Eigen::Vector3d((x + 0.5) * h, (y + 0.5) * h, (z + 0.5) * h);
-    const geometry::SurfaceDistance::Closest c = surface.closest(cell.centre);
-    cell.centre_distance = c.distance_mm;
-    cell.centre_inside = sign_of(cell.centre, c.point_mm, c.face) < 0;
-    return cells.emplace(key, cell).first->second;
+    cell.centre = Eigen::Vector3d((x + 0.5) * fine, (y + 0.5) * fine, (z + 0.5) * fine);
+    cell.coarse = &coarse_cell(floor_div(x, kSplit), floor_div(y, kSplit), floor_div(z, kSplit));
+    return cells.insert(key, cell);
   }
 
-  void list_candidates(Cell& cell) const {
-    // Far from the wall the ball would hold hundreds of faces: the tree, without gathering them.
-    if (cell.centre_distance > 8 * h) {
-      cell.count = -2;
-      return;
+  // The cell whose list answers queries in fine cell `cell`: the fine cell itself once listed,
+  // which it is at its (kColdQueries + 1)-th query; its coarse cell before. Listing a fine cell
+  // costs a few queries on the coarse list, and most fine cells that a relaxation visits see only
+  // a few queries: listed at their first, gwsim reproduce's grids took 12% longer than with
+  // the coarse cells alone; at their ninth, 22-27% less.
+  Cell& answering(Cell& cell) const {
+    if (cell.count != -1 || cell.coarse == nullptr) return cell;
+    if (++cell.queries <= kColdQueries) return *cell.coarse;
+    list_fine(cell);
+    return cell;
+  }
+
+  // Every point of `cell` (fine or coarse, its centre distance known) lies deeper than depth_mm
+  // inside the lumen.
+  bool deeper_than(const Cell& cell, double depth_mm) const {
+    const double e = cell.coarse != nullptr ? half_diagonal : coarse_half_diagonal;
+    return cell.indexable && cell.centre_inside && cell.centre_distance - e >= depth_mm;
+  }
+
+  // A fine cell's centre distance: from its coarse cell's list when that is listed, else the tree.
+  void resolve(Cell& cell) const {
+    Cell& c = *cell.coarse;
+    if (c.count == -1) list_coarse(c);
+    if (c.count >= 0) {
+      Eigen::Vector3d point;
+      int face = -1;
+      scan(cell.centre, c, point, face);
+      cell.centre_distance = (cell.centre - point).norm();
+      cell.centre_inside = sign_of(cell.centre, point, face) < 0;
+    } else {
+      const geometry::SurfaceDistance::Closest t = surface.closest(cell.centre);
+      cell.centre_distance = t.distance_mm;
+      cell.centre_inside = sign_of(cell.centre, t.point_mm, t.face) < 0;
     }
-    gather_faces(cell.centre, cell.centre_distance + 2 * half_diagonal + 1e-9 * (1 + cell.centre_distance));
+  }
+
+  // Far from the wall the ball would hold hundreds of faces: the tree, without gathering them.
+  bool too_far(const Cell& cell) const { return cell.centre_distance > 8 * h; }
+  double list_radius(const Cell& cell, double e) const {
+    return cell.centre_distance + 2 * e + 1e-9 * (1 + cell.centre_distance);
+  }
+
+  // Appends `gathered` (sorted) as the cell's candidates.
+  void set_candidates(Cell& cell) const {
     if (gathered.empty() || static_cast<int>(gathered.size()) > kMaxCandidates) {
       cell.count = -2;
       return;
     }
     std::sort(gathered.begin(), gathered.end());
-    cell.begin = static_cast<int>(candidates.size());
     cell.count = static_cast<int>(gathered.size());
+    static_assert(kMaxCandidates <= kChunk);
+    if (chunk_used + cell.count > kChunk) {
+      candidates.push_back(std::make_unique<Candidate[]>(kChunk));
+      chunk_used = 0;
+    }
+    Candidate* out = candidates.back().get() + chunk_used;
+    chunk_used += cell.count;
+    cell.list = out;
     for (const auto& [d, f] : gathered) {
       float key = static_cast<float>(d);
       if (static_cast<double>(key) > d) key = std::nextafter(key, -std::numeric_limits<float>::infinity());
-      candidates.push_back({face_normals[static_cast<std::size_t>(f)], face_offsets[static_cast<std::size_t>(f)], key, f});
+      *out++ = {face_normals[static_cast<std::size_t>(f)], face_offsets[static_cast<std::size_t>(f)], key, f};
     }
   }
 
-  // Closest face and point (ties: the lower face index).
-  void closest(const Eigen::Vector3d& p, Cell& cell, Eigen::Vector3d& point, int& face) const {
-    if (cell.count == -1) list_candidates(cell);
-    if (cell.count < 0) {
-      const geometry::SurfaceDistance::Closest c = surface.closest(p);
-      point = c.point_mm;
-      face = c.face;
+  void list_coarse(Cell& cell) const {
+    if (too_far(cell)) {
+      cell.count = -2;
       return;
     }
+    gather_faces(cell.centre, list_radius(cell, coarse_half_diagonal));
+    set_candidates(cell);
+  }
+
+  // A fine cell's centre distance and list: the faces of its coarse cell's within its radius (see
+  // Impl), or from the bins when the coarse cell keeps none.
+  void list_fine(Cell& cell) const {
+    resolve(cell);
+    if (too_far(cell)) {
+      cell.count = -2;
+      return;
+    }
+    const double radius = list_radius(cell, half_diagonal);
+    const Cell& c = *cell.coarse;
+    if (c.count < 0) {
+      gather_faces(cell.centre, radius);
+      set_candidates(cell);
+      return;
+    }
+    gathered.clear();
+    const double r2 = radius * radius;
+    const double reach = (radius + (cell.centre - c.centre).norm()) * (1 + 1e-12) + 1e-12;
+    for (const Candidate* f = c.list; f != c.list + c.count; ++f) {
+      if (static_cast<double>(f->key) > reach) break;  // farther than the radius from the fine centre
+      if (std::abs(f->normal.dot(cell.centre) - f->offset) > radius) continue;
+      const auto& t = faces[static_cast<std::size_t>(f->face)];
+      const double d2 = (cell.centre - closest_point_on_triangle(cell.centre, vertices[t[0]], vertices[t[1]], vertices[t[2]])).squaredNorm();
+      if (d2 <= r2) gathered.emplace_back(std::sqrt(d2), f->face);
+    }
+    set_candidates(cell);
+  }
+
+  // Closest face and point among a listed cell's candidates (ties: the lower face index).
+  void scan(const Eigen::Vector3d& p, const Cell& cell, Eigen::Vector3d& point, int& face) const {
     double best2 = std::numeric_limits<double>::infinity(), best = best2;
     face = -1;
     point = p;  // replaced by the first candidate (a listed cell has at least one)
     const double t = (p - cell.centre).norm() * (1 + 1e-12) + 1e-12;
-    for (int k = cell.begin; k < cell.begin + cell.count; ++k) {
-      const Candidate& c = candidates[static_cast<std::size_t>(k)];
+    for (const Candidate* k = cell.list; k != cell.list + cell.count; ++k) {
+      const Candidate& c = *k;
       if (static_cast<double>(c.key) - t > best) break;  // farther than best from p
       // The distance to the face's plane bounds the distance to the face from below.
       if (std::abs(c.normal.dot(p) - c.offset) > best * (1 + 1e-12) + 1e-12) continue;
@@ -334,6 +486,18 @@ struct MeshWallDistance::Impl {
       const double d2 = (p - q).squaredNorm();
       if (d2 < best2 || (d2 == best2 && c.face < face)) best2 = d2, best = std::sqrt(d2), point = q, face = c.face;
     }
+  }
+
+  // Closest face and point of p from the list of `cell` (answering()'s; ties: the lower face index).
+  void closest(const Eigen::Vector3d& p, Cell& cell, Eigen::Vector3d& point, int& face) const {
+    if (cell.count == -1) list_coarse(cell);
+    if (cell.count < 0) {
+      const geometry::SurfaceDistance::Closest c = surface.closest(p);
+      point = c.point_mm;
+      face = c.face;
+      return;
+    }
+    scan(p, cell, point, face);
   }
 
   double evaluate(const Eigen::Vector3d& p, Cell& cell, Eigen::Vector3d* gradient) const {
@@ -356,18 +520,22 @@ MeshWallDistance::MeshWallDistance(MeshWallDistance&&) noexcept = default;
 MeshWallDistance& MeshWallDistance::operator=(MeshWallDistance&&) noexcept = default;
 
 double MeshWallDistance::evaluate(const Eigen::Vector3d& p, Eigen::Vector3d* gradient) const {
-  return impl_->evaluate(p, impl_->cell_of(p), gradient);
+  return impl_->evaluate(p, impl_->answering(impl_->cell_of(p)), gradient);
 }
 
 double MeshWallDistance::evaluate_near_wall(const Eigen::Vector3d& p, Eigen::Vector3d* gradient,
                                             double depth_mm) const {
-  Impl::Cell& cell = impl_->cell_of(p);
-  // Every point of the cell is at least centre_distance - e from the surface, on the centre's side.
-  if (cell.indexable && cell.centre_inside && cell.centre_distance - impl_->half_diagonal >= depth_mm) {
+  Impl::Cell& fine = impl_->cell_of(p);
+  // Every point of a cell is at least centre_distance - e from the surface, on the centre's side.
+  // An unlisted fine cell asks its coarse cell first, so that deep queries do not count towards
+  // listing it.
+  const bool deep_coarse = fine.count == -1 && fine.coarse != nullptr && impl_->deeper_than(*fine.coarse, depth_mm);
+  Impl::Cell* cell = deep_coarse ? nullptr : &impl_->answering(fine);
+  if (deep_coarse || impl_->deeper_than(*cell, depth_mm)) {
     if (gradient) gradient->setZero();
     return -depth_mm;
   }
-  return clamp_to_depth(impl_->evaluate(p, cell, gradient), gradient, depth_mm);
+  return clamp_to_depth(impl_->evaluate(p, *cell, gradient), gradient, depth_mm);
 }
 
 // Over a tenth of the mean edge (the default's 1e-4 mm sees a crease only right on it). A faceted

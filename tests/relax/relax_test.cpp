@@ -293,6 +293,36 @@ TEST(Relax, MeshWallDistanceGridAgreesWithTheTree) {
   EXPECT_GT(inside, 100);
 }
 
+TEST(Relax, MeshWallDistanceFineCellsAgreeWithTheTreeInAnyOrder) {
+  // Near the wall, where queries go through fine cells listed from their coarse cells' lists:
+  // the tree's distance at every point, and the same value and gradient, bit for bit, from a
+  // second wall queried in the opposite order (a cell's list must not depend on which query
+  // made it).
+  const auto tube = segmentation::paper_phantom();
+  const TriangleMesh mesh = test::sdf_tube_mesh(tube, 0.5);
+  const geometry::SurfaceDistance tree(mesh);
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  std::uniform_int_distribution<std::size_t> pick(0, mesh.vertices.size() - 1);
+  std::vector<Vector3d> points;
+  for (int i = 0; i < 4000; ++i) points.push_back(mesh.vertices[pick(rng)] + 1.5 * Vector3d(u(rng), u(rng), u(rng)));
+  const relax::MeshWallDistance forward(mesh), backward(mesh);
+  std::vector<double> d(points.size()), near(points.size());
+  std::vector<Vector3d> g(points.size());
+  for (std::size_t i = 0; i < points.size(); ++i) {
+    d[i] = forward.evaluate(points[i], &g[i]);
+    ASSERT_NEAR(std::abs(d[i]), tree.distance_mm(points[i]), 1e-9) << points[i].transpose();
+    near[i] = forward.evaluate_near_wall(points[i], nullptr, 0.3);
+    EXPECT_EQ(near[i], std::max(d[i], -0.3)) << points[i].transpose();
+  }
+  for (std::size_t k = points.size(); k-- > 0;) {
+    EXPECT_EQ(backward.evaluate_near_wall(points[k], nullptr, 0.3), near[k]) << points[k].transpose();
+    Vector3d gb;
+    EXPECT_EQ(backward.evaluate(points[k], &gb), d[k]) << points[k].transpose();
+    EXPECT_EQ(gb, g[k]) << points[k].transpose();
+  }
+}
+
 TEST(Relax, MeshWallDistanceHessianSpreadsACreaseOverATenthOfAnEdge) {
   // Inside a unit cube (12 triangles, mean edge (2 + sqrt 2) / 3): zero on a face's flat part;
   // on the bisector of an edge, the jump of the gradient across the crease over twice the step.

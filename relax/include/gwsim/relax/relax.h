@@ -238,12 +238,13 @@ enum class MeshSign {
   InsideTest,   ///< geometry::SurfaceDistance::inside (ray parity); closed meshes only, slower
 };
 
-/// Signed distance to a triangle surface (closest point). Queries go through a grid of cells,
-/// filled as they are first visited, that lists for each cell the faces one of which is nearest
-/// to any point in it (the mean edge wide), by distance from the cell's centre, so that a query
-/// stops early; the lists come from a fixed binning of the faces. Cells whose list would pass
-/// 2048 faces or whose centre lies more than 8 cells from the wall use geometry::SurfaceDistance's
-/// AABB tree. Exact either way, and the answer does not depend on earlier queries. Not
+/// Signed distance to a triangle surface (closest point). Queries go through grids of cells,
+/// filled as they are first visited, that list for each cell the faces one of which is nearest
+/// to any point in it, by distance from the cell's centre, so that a query stops early: coarse
+/// cells the mean edge wide, their lists from a fixed binning of the faces, and fine cells an
+/// eighth as wide, listed from their coarse cell's list once queried a few times. Cells whose
+/// list would pass 2048 faces or whose centre lies more than 8 mean edges from the wall use
+/// geometry::SurfaceDistance's AABB tree. Exact either way, and the answer does not depend on earlier queries. Not
 /// thread-safe (the grid fills as it is queried): one object per thread.
 class MeshWallDistance final : public WallDistance {
  public:
