@@ -141,7 +141,7 @@ struct MeshWallDistance::Impl {
   static constexpr double kCurvatureDepth = 3.0;  // mean edges (curvature_depth_mm)
   double h = 1;                                    // mean edge: the coarse cells' width
   double fine = 0.25, inv_fine = 4;                // the fine cells' width
-  double half_diagonal = 0.5, coarse_half_diagonal = 0.5;
+  double fine_half_diagonal = 0.5, coarse_half_diagonal = 0.5;
   // With a copy of its face's plane: a query reads its cell's list in order, not the faces at random.
   struct Candidate {
     Eigen::Vector3d normal;  // face_normals[face]
@@ -242,7 +242,7 @@ struct MeshWallDistance::Impl {
     h = std::clamp(1.0 * edge_sum / (3.0 * static_cast<double>(mesh.faces.size())), 0.05, 5.0);
     fine = h / kSplit;
     inv_fine = kSplit / h;
-    half_diagonal = 0.5 * std::sqrt(3.0) * fine;
+    fine_half_diagonal = 0.5 * std::sqrt(3.0) * fine;
     coarse_half_diagonal = 0.5 * std::sqrt(3.0) * h;
     build_bins(mesh);
   }
@@ -343,8 +343,7 @@ struct MeshWallDistance::Impl {
     Cell cell;
     cell.centre = Eigen::Vector3d((x + 0.5) * h, (y + 0.5) * h, (z + 0.5) * h);
     const geometry::SurfaceDistance::Closest c = surface.closest(cell.centre);
-    cell.centre_distance = c.distance_mm;
-    cell.centre_inside = sign_of(cell.centre, c.point_mm, c.face) < 0;
+    set_centre(cell, c.point_mm, c.face);
     return coarse_cells.insert(key, cell);
   }
 
@@ -380,34 +379,26 @@ struct MeshWallDistance::Impl {
     return cell;
   }
 
+  double half_diagonal(const Cell& cell) const {
+    return cell.coarse != nullptr ? fine_half_diagonal : coarse_half_diagonal;
+  }
+
   // Every point of `cell` (fine or coarse, its centre distance known) lies deeper than depth_mm
   // inside the lumen.
   bool deeper_than(const Cell& cell, double depth_mm) const {
-    const double e = cell.coarse != nullptr ? half_diagonal : coarse_half_diagonal;
-    return cell.indexable && cell.centre_inside && cell.centre_distance - e >= depth_mm;
+    return cell.indexable && cell.centre_inside && cell.centre_distance - half_diagonal(cell) >= depth_mm;
   }
 
-  // A fine cell's centre distance: from its coarse cell's list when that is listed, else the tree.
-  void resolve(Cell& cell) const {
-    Cell& c = *cell.coarse;
-    if (c.count == -1) list_coarse(c);
-    if (c.count >= 0) {
-      Eigen::Vector3d point;
-      int face = -1;
-      scan(cell.centre, c, point, face);
-      cell.centre_distance = (cell.centre - point).norm();
-      cell.centre_inside = sign_of(cell.centre, point, face) < 0;
-    } else {
-      const geometry::SurfaceDistance::Closest t = surface.closest(cell.centre);
-      cell.centre_distance = t.distance_mm;
-      cell.centre_inside = sign_of(cell.centre, t.point_mm, t.face) < 0;
-    }
+  // The cell's centre distance and side, from the point and face nearest its centre.
+  void set_centre(Cell& cell, const Eigen::Vector3d& point, int face) const {
+    cell.centre_distance = (point - cell.centre).norm();
+    cell.centre_inside = sign_of(cell.centre, point, face) < 0;
   }
 
   // Far from the wall the ball would hold hundreds of faces: the tree, without gathering them.
   bool too_far(const Cell& cell) const { return cell.centre_distance > 8 * h; }
-  double list_radius(const Cell& cell, double e) const {
-    return cell.centre_distance + 2 * e + 1e-9 * (1 + cell.centre_distance);
+  double list_radius(const Cell& cell) const {
+    return cell.centre_distance + 2 * half_diagonal(cell) + 1e-9 * (1 + cell.centre_distance);
   }
 
   // Appends `gathered` (sorted) as the cell's candidates.
@@ -438,20 +429,23 @@ struct MeshWallDistance::Impl {
       cell.count = -2;
       return;
     }
-    gather_faces(cell.centre, list_radius(cell, coarse_half_diagonal));
+    gather_faces(cell.centre, list_radius(cell));
     set_candidates(cell);
   }
 
   // A fine cell's centre distance and list: the faces of its coarse cell's within its radius (see
   // Impl), or from the bins when the coarse cell keeps none.
   void list_fine(Cell& cell) const {
-    resolve(cell);
+    Cell& c = *cell.coarse;
+    Eigen::Vector3d point;
+    int face = -1;
+    closest(cell.centre, c, point, face);  // lists the coarse cell first when it is not yet
+    set_centre(cell, point, face);
     if (too_far(cell)) {
       cell.count = -2;
       return;
     }
-    const double radius = list_radius(cell, half_diagonal);
-    const Cell& c = *cell.coarse;
+    const double radius = list_radius(cell);
     if (c.count < 0) {
       gather_faces(cell.centre, radius);
       set_candidates(cell);

@@ -244,8 +244,8 @@ enum class MeshSign {
 /// cells the mean edge wide, their lists from a fixed binning of the faces, and fine cells an
 /// eighth as wide, listed from their coarse cell's list once queried a few times. Cells whose
 /// list would pass 2048 faces or whose centre lies more than 8 mean edges from the wall use
-/// geometry::SurfaceDistance's AABB tree. Exact either way, and the answer does not depend on earlier queries. Not
-/// thread-safe (the grid fills as it is queried): one object per thread.
+/// geometry::SurfaceDistance's AABB tree. Exact either way, and the answer does not depend on
+/// earlier queries. Not thread-safe (the grids fill as they are queried): one object per thread.
 class MeshWallDistance final : public WallDistance {
  public:
   /// Throws InvalidInputError for a mesh without faces or with bad indices.
