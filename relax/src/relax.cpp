@@ -205,7 +205,9 @@ struct WallState {
 // mesh distance costs a walk over the many faces at about the same distance.
 // Queries near segment a of the free chain go through that segment's neighbourhood (when the
 // solver keeps them), re-centred on the segment's midpoint whenever it no longer covers both ends:
-// the same answers, from a few candidates instead of the global search.
+// the same answers, from a few candidates instead of the global search. The previous segment's
+// neighbourhood, one segment length away when both were re-centred for the same trial, is where
+// the gather starts from when the segment's own old one is far.
 struct NearWall {
   const WallDistance& wall;
   double depth_mm;
@@ -220,7 +222,7 @@ struct NearWall {
     if (hoods == nullptr) return;
     WallNeighbourhood& h = (*hoods)[segment];
     if (h.radius_mm == hood_radius_mm && h.covers(p0) && h.covers(p1)) return;
-    wall.gather(0.5 * (p0 + p1), hood_radius_mm, h);
+    wall.gather(0.5 * (p0 + p1), hood_radius_mm, h, segment > 0 ? &(*hoods)[segment - 1] : nullptr);
   }
   // A bound on the slope of the wall values along p0-p1 (per mm of travel): the segment's
   // neighbourhood's when it covers the segment (the values there come from its candidates), else

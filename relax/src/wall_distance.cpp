@@ -52,7 +52,8 @@ double WallDistance::evaluate_near_wall(const Eigen::Vector3d& p, Eigen::Vector3
   return clamp_to_depth(evaluate(p, gradient), gradient, depth_mm);
 }
 
-void WallDistance::gather(const Eigen::Vector3d& centre_mm, double /*radius_mm*/, WallNeighbourhood& hood) const {
+void WallDistance::gather(const Eigen::Vector3d& centre_mm, double /*radius_mm*/, WallNeighbourhood& hood,
+                          const WallNeighbourhood* /*nearby*/) const {
   hood.centre_mm = centre_mm;
   hood.radius_mm = -1;
   hood.items.clear();
@@ -761,10 +762,13 @@ double CenterlineWallDistance::evaluate(const Eigen::Vector3d& p, Eigen::Vector3
 // Segment s can be nearest at a point p of the ball only if f_s(p) <= f_b(p) for the segment b
 // nearest the centre c; f_s(p) >= f_s(c) - L_s radius and f_b(p) <= f_b(c) + L_b radius, so every
 // segment with f_s(c) - L_s radius > f_b(c) + L_b radius loses everywhere in the ball.
-void CenterlineWallDistance::gather(const Eigen::Vector3d& c, double radius_mm, WallNeighbourhood& hood) const {
+void CenterlineWallDistance::gather(const Eigen::Vector3d& c, double radius_mm, WallNeighbourhood& hood,
+                                    const WallNeighbourhood* nearby) const {
   const Impl& m = *impl_;
-  // A segment u whose value at c bounds the smallest from above: the hood's old nearest and down
-  // the polyline from there (it is usually re-gathered a little way along the wire), or else the
+  // A segment u whose value at c bounds the smallest from above: the nearest at the centre of the
+  // hood's old ball, or else of `nearby`'s, and down the polyline from there (a relaxation
+  // re-gathers a hood a little way along the wire, or, when a long step has thrown the segment
+  // far from its old ball, one segment length from the previous segment's new one), or else the
   // global search. Every segment kept below has
   //   f_s(c) <= f_b(c) + (L_b + L_s) radius + pad <= f_u(c) + (L + L_max) radius + pad
   // for any L >= L_b (f_b >= -r_max bounds the pad): one walk of the hierarchy with L = L_u visits
@@ -772,10 +776,14 @@ void CenterlineWallDistance::gather(const Eigen::Vector3d& c, double radius_mm, 
   // walk is redone with L = L_max. The same neighbourhood as from the global search either way.
   double upper = std::numeric_limits<double>::infinity();
   int seed = -1;
-  // Only from a hood nearby: from a trial thrown far along the wire the descent below could end
-  // in the wrong turn of a coil (a poor bound, a long walk).
-  if (!hood.items.empty() && (c - hood.centre_mm).squaredNorm() <= 4 * hood.radius_mm * hood.radius_mm) {
-    seed = hood.items.front();  // the nearest at the old centre
+  // Only from a ball nearby: from one far along the wire the descent below could end in the
+  // wrong turn of a coil (a poor bound, a long walk).
+  auto near_c = [&](const WallNeighbourhood* h) {
+    return h != nullptr && !h->items.empty() && (c - h->centre_mm).squaredNorm() <= 4 * h->radius_mm * h->radius_mm;
+  };
+  const WallNeighbourhood* from = near_c(&hood) ? &hood : near_c(nearby) ? nearby : nullptr;
+  if (from != nullptr) {
+    seed = from->items.front();  // the nearest at its centre
     upper = m.capsule_value(m.segments[static_cast<std::size_t>(seed)], c);
     // Down the polyline (consecutive segments are neighbours along a branch).
     const int count = static_cast<int>(m.segments.size());

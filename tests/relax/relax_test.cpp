@@ -411,12 +411,19 @@ TEST(Relax, CenterlineNeighbourhoodAnswersAsTheWholeTube) {
       centre = c % 2 ? Vector3d(centre + Vector3d(u(rng) - 0.5, u(rng) - 0.5, u(rng) - 0.5))
                      : Vector3d(lo + Vector3d(u(rng), u(rng), u(rng)).cwiseProduct(hi - lo));
       const double radius = 0.05 + 3.0 * u(rng);
+      // The last ball's candidates, offered as another segment's neighbourhood would be (an
+      // empty hood of its own, so that the search starts from them).
+      const relax::WallNeighbourhood previous = hood;
       wall.gather(centre, radius, hood);
-      relax::WallNeighbourhood fresh;
+      relax::WallNeighbourhood fresh, from_previous;
       wall.gather(centre, radius, fresh);
+      wall.gather(centre, radius, from_previous, &previous);
       ASSERT_EQ(hood.items, fresh.items);
       ASSERT_EQ(hood.keys_mm, fresh.keys_mm);
       ASSERT_EQ(hood.key_slope, fresh.key_slope);
+      ASSERT_EQ(from_previous.items, fresh.items);
+      ASSERT_EQ(from_previous.keys_mm, fresh.keys_mm);
+      ASSERT_EQ(from_previous.key_slope, fresh.key_slope);
       ASSERT_FALSE(hood.items.empty());
       candidates += static_cast<int>(hood.items.size());
       ++hoods;

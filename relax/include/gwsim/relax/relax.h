@@ -189,7 +189,10 @@ class WallDistance {
   virtual double evaluate_near_wall(const Eigen::Vector3d& p_mm, Eigen::Vector3d* gradient, double depth_mm) const;
   /// Prepares `hood` for queries within `radius_mm` of `centre_mm` (evaluate_near_wall_in).
   /// Default: leaves it empty (every query takes the global search).
-  virtual void gather(const Eigen::Vector3d& centre_mm, double radius_mm, WallNeighbourhood& hood) const;
+  /// `nearby`, when not null, is another neighbourhood the caller holds (the previous segment's):
+  /// implementations may start their search from it; the result does not depend on it.
+  virtual void gather(const Eigen::Vector3d& centre_mm, double radius_mm, WallNeighbourhood& hood,
+                      const WallNeighbourhood* nearby = nullptr) const;
   /// evaluate_near_wall, answered from `hood` when it covers `p_mm`: the same value and gradient,
   /// bit for bit, only cheaper. Points it does not cover take evaluate_near_wall.
   virtual double evaluate_near_wall_in(const WallNeighbourhood& hood, const Eigen::Vector3d& p_mm,
@@ -293,8 +296,10 @@ class CenterlineWallDistance final : public WallDistance {
   /// The segments that can be nearest somewhere in the ball: those whose capsule value at the
   /// centre is within (L_s + L_best) radius of the smallest (L: a capsule value's Lipschitz
   /// constant, sqrt(1 + radius slope^2)), so that none left out can win inside it. A `hood` gathered
-  /// before, nearby, only speeds the search up (from its nearest segment along the polyline).
-  void gather(const Eigen::Vector3d& centre_mm, double radius_mm, WallNeighbourhood& hood) const override;
+  /// before nearby, or else a `nearby` one within two of its radii, only speeds the search up
+  /// (from its nearest segment along the polyline).
+  void gather(const Eigen::Vector3d& centre_mm, double radius_mm, WallNeighbourhood& hood,
+              const WallNeighbourhood* nearby = nullptr) const override;
   double evaluate_near_wall_in(const WallNeighbourhood& hood, const Eigen::Vector3d& p_mm, Eigen::Vector3d* gradient,
                                double depth_mm) const override;
   /// Closed form: (I - g g^T - a a^T) / |p - c| near a segment (axis a), without a a^T near a node.
