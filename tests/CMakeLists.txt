@@ -32,3 +32,9 @@ if(TARGET gwsim_relax_relax_ipopt_test)
   pkg_check_modules(IPOPT REQUIRED IMPORTED_TARGET ipopt)
   target_link_libraries(gwsim_relax_relax_ipopt_test PRIVATE PkgConfig::IPOPT)
 endif()
+
+# The KKT system is internal to gwsim::relax: its test reaches the header and CHOLMOD directly.
+if(TARGET gwsim_relax_kkt_system_test)
+  target_include_directories(gwsim_relax_kkt_system_test PRIVATE ${PROJECT_SOURCE_DIR}/relax/src)
+  target_link_libraries(gwsim_relax_kkt_system_test PRIVATE gwsim_cholmod)
+endif()

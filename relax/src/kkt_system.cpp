@@ -7,10 +7,21 @@
 
 namespace gwsim::relax::detail {
 
-KktSystem::KktSystem(int size, std::vector<std::pair<int, int>> entries) : size_(size) {
-  // Column-major, rows ascending: the CSC order CHOLMOD wants. Bucketed by column, then each
-  // column's few rows sorted (a general sort of the whole list cost 2% of a 50-segment
-  // relaxation, which builds two of these).
+namespace {
+
+// Upper triangle, by column, rows strictly ascending within a column.
+bool in_csc_order(const std::vector<std::pair<int, int>>& entries) {
+  for (std::size_t k = 0; k < entries.size(); ++k) {
+    const auto [r, c] = entries[k];
+    if (r > c) return false;
+    if (k > 0 && !(entries[k - 1].second < c || (entries[k - 1].second == c && entries[k - 1].first < r))) return false;
+  }
+  return true;
+}
+
+// Into CSC order: bucketed by column, then each column's few rows sorted (a general sort of the
+// whole list cost 2% of a 50-segment relaxation), duplicates dropped.
+void to_csc_order(int size, std::vector<std::pair<int, int>>& entries) {
   std::vector<std::size_t> start(static_cast<std::size_t>(size) + 1, 0);
   for (auto& e : entries) {
     if (e.first > e.second) std::swap(e.first, e.second);
@@ -29,6 +40,14 @@ KktSystem::KktSystem(int size, std::vector<std::pair<int, int>> entries) : size_
   }
   by_column.erase(std::unique(by_column.begin(), by_column.end()), by_column.end());
   entries.swap(by_column);
+}
+
+}  // namespace
+
+KktSystem::KktSystem(int size, std::vector<std::pair<int, int>> entries) : size_(size) {
+  // Column-major, rows ascending: the CSC order CHOLMOD wants (a caller that builds its entries
+  // in that order saves the sort and its copies: a 1000-segment relaxation spent 1.5% there).
+  if (!in_csc_order(entries)) to_csc_order(size, entries);
   band_ = 0;
   for (const auto& e : entries) band_ = std::max(band_, e.second - e.first);
 
@@ -47,13 +66,14 @@ KktSystem::KktSystem(int size, std::vector<std::pair<int, int>> entries) : size_
   auto* colp = static_cast<int*>(matrix_->p);
   auto* rowi = static_cast<int*>(matrix_->i);
   values_ = static_cast<double*>(matrix_->x);
-  lookup_.assign(static_cast<std::size_t>(size) * (band_ + 1), -1);
+  lookup_storage_.assign(static_cast<std::size_t>(size) * (band_ + 1), -1);
+  lookup_ = lookup_storage_.data();
   std::size_t k = 0;
   for (int c = 0; c < size; ++c) {
     colp[c] = static_cast<int>(k);
     while (k < entries.size() && entries[k].second == c) {
       rowi[k] = entries[k].first;
-      lookup_[static_cast<std::size_t>(c) * (band_ + 1) + static_cast<std::size_t>(c - entries[k].first)] =
+      lookup_storage_[static_cast<std::size_t>(c) * (band_ + 1) + static_cast<std::size_t>(c - entries[k].first)] =
           static_cast<std::int32_t>(k);
       ++k;
     }
@@ -68,13 +88,37 @@ KktSystem::KktSystem(int size, std::vector<std::pair<int, int>> entries) : size_
   correction_.resize(size);
 }
 
+KktSystem::KktSystem(const KktSystem& other, SamePattern)
+    : size_(other.size_), band_(other.band_), lookup_(other.lookup_), twin_(true) {
+  cholmod_start(&common_);
+  common_.print = 0;
+  common_.error_handler = nullptr;
+  common_.supernodal = other.common_.supernodal;
+  common_.final_ll = other.common_.final_ll;
+  common_.nmethods = other.common_.nmethods;
+  common_.method[0].ordering = other.common_.method[0].ordering;
+  common_.postorder = other.common_.postorder;
+  // The original's column pointers and row indices, with values of its own.
+  twin_header_ = *other.matrix_;
+  twin_values_.assign(static_cast<std::size_t>(static_cast<const int*>(other.matrix_->p)[size_]), 0.0);
+  twin_header_.x = twin_values_.data();
+  matrix_ = &twin_header_;
+  values_ = twin_values_.data();
+  factor_ = cholmod_copy_factor(other.factor_, &common_);
+  if (factor_ == nullptr) throw std::bad_alloc();
+  rhs_ = cholmod_zeros(size_, 1, CHOLMOD_REAL, &common_);
+  if (rhs_ == nullptr) throw std::bad_alloc();
+  residual_.resize(size_);
+  correction_.resize(size_);
+}
+
 KktSystem::~KktSystem() {
   cholmod_free_dense(&rhs_, &common_);
   cholmod_free_dense(&solution_, &common_);
   cholmod_free_dense(&work_y_, &common_);
   cholmod_free_dense(&work_e_, &common_);
   cholmod_free_factor(&factor_, &common_);
-  cholmod_free_sparse(&matrix_, &common_);
+  if (!twin_) cholmod_free_sparse(&matrix_, &common_);
   cholmod_finish(&common_);
 }
 

@@ -17,6 +17,10 @@ class KktSystem {
   /// `entries`: (row, col) pairs of the upper triangle (row <= col), diagonal included,
   /// duplicates allowed. Precondition: every diagonal entry is present.
   KktSystem(int size, std::vector<std::pair<int, int>> entries);
+  /// A second system on `other`'s pattern (its values zero): the pattern, the slots and the
+  /// symbolic analysis are shared, so this costs no analysis. `other` must outlive it.
+  struct SamePattern {};
+  KktSystem(const KktSystem& other, SamePattern);
   ~KktSystem();
   KktSystem(const KktSystem&) = delete;
   KktSystem& operator=(const KktSystem&) = delete;
@@ -52,9 +56,13 @@ class KktSystem {
   int size_ = 0;
   int band_ = 0;
   int negative_pivots_ = 0;
-  std::vector<std::int32_t> lookup_;  // (col, col - row) -> index into values_
+  const std::int32_t* lookup_ = nullptr;  // (col, col - row) -> index into values_ (lookup_storage_ or the original's)
+  std::vector<std::int32_t> lookup_storage_;
   cholmod_common common_{};
-  cholmod_sparse* matrix_ = nullptr;
+  cholmod_sparse* matrix_ = nullptr;  // a twin's: twin_header_, on the original's columns and rows
+  cholmod_sparse twin_header_{};
+  std::vector<double> twin_values_;
+  bool twin_ = false;
   cholmod_factor* factor_ = nullptr;
   cholmod_dense* rhs_ = nullptr;
   cholmod_dense* solution_ = nullptr;

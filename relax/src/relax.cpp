@@ -570,21 +570,20 @@ class Solver {
     wall_.hoods = &hoods_;
     wall_.hood_radius_mm = kHoodRadius * pb.l;
     size_ = kBlock * n;
+    // The upper triangle in CSC order (by column, rows ascending), which KktSystem takes as it is:
+    // position block b couples to blocks b - 2 .. b (the bends), length row b to blocks b - 1, b.
     std::vector<std::pair<int, int>> e;
+    e.reserve(static_cast<std::size_t>(n) * 40);
     for (int b = 0; b < n; ++b) {
-      for (int d = 0; d <= 2; ++d) {
-        const int c = b - d;
-        if (c < 0) continue;
-        for (int x = 0; x < 3; ++x)
-          for (int y = 0; y < 3; ++y) e.emplace_back(kBlock * c + x, kBlock * b + y);
-      }
+      for (int y = 0; y < 3; ++y)
+        for (int c = std::max(0, b - 2); c <= b; ++c)
+          for (int x = 0; x < (c == b ? y + 1 : 3); ++x) e.emplace_back(kBlock * c + x, kBlock * b + y);
       const int col = kBlock * b + 3;
-      e.emplace_back(col, col);
       for (int c = std::max(0, b - 1); c <= b; ++c)
         for (int x = 0; x < 3; ++x) e.emplace_back(kBlock * c + x, col);
+      e.emplace_back(col, col);
     }
-    kkt_ = std::make_unique<detail::KktSystem>(size_, e);
-    pattern_ = std::move(e);  // the projection's system, built on its first use (most relaxations never project)
+    kkt_ = std::make_unique<detail::KktSystem>(size_, std::move(e));
     // The 3x3 position blocks' slots, (b - d, b) at b * 3 + d: assembly adds to them directly.
     block_slots_.assign(static_cast<std::size_t>(3 * n), {});
     for (int b = 0; b < n; ++b)
@@ -1516,7 +1515,8 @@ class Solver {
   bool project(const WallState& ws, double alpha, double ftb, std::vector<Vec3>& T,
                ExactState& es_t, WallState& ws_t) {
     const int n = pb_.n, f = pb_.f;
-    if (!kkt_projection_) kkt_projection_ = std::make_unique<detail::KktSystem>(size_, pattern_);
+    // Built on its first use: most relaxations never project.
+    if (!kkt_projection_) kkt_projection_ = std::make_unique<detail::KktSystem>(*kkt_, detail::KktSystem::SamePattern{});
     kkt_projection_->copy_values_from(*kkt_);
     std::vector<double> rhs(size_, 0.0);
     bool any = false;
@@ -1699,9 +1699,8 @@ class Solver {
   double step_tol_;
   double energy_tol_;
   int size_ = 0;
-  std::unique_ptr<detail::KktSystem> kkt_, kkt_projection_;
+  std::unique_ptr<detail::KktSystem> kkt_, kkt_projection_;  // in this order: the twin goes first
   std::vector<std::pair<int, int>> probe_;  // (kind, block): probe_step
-  std::vector<std::pair<int, int>> pattern_;  // of both
   std::vector<std::array<int, 9>> block_slots_;  // add_block's slots, in kkt_ and kkt_projection_ alike
   std::array<std::vector<Con>, kKinds> cons_;
   std::array<double, kKinds> nominal_{}, tolerance_{};
