@@ -82,6 +82,10 @@ KktSystem::KktSystem(int size, std::vector<std::pair<int, int>> entries) : size_
   clear_values();
   factor_ = cholmod_analyze(matrix_, &common_);
   if (factor_ == nullptr) throw std::runtime_error("cholmod_analyze failed");
+  // For twins: the analysis alone (a few arrays of n), where a copy of factor_ once it holds a
+  // factorisation would copy all of it.
+  symbolic_ = cholmod_copy_factor(factor_, &common_);
+  if (symbolic_ == nullptr) throw std::bad_alloc();
   rhs_ = cholmod_zeros(size, 1, CHOLMOD_REAL, &common_);
   if (rhs_ == nullptr) throw std::bad_alloc();
   residual_.resize(size);
@@ -104,7 +108,7 @@ KktSystem::KktSystem(const KktSystem& other, SamePattern)
   twin_header_.x = twin_values_.data();
   matrix_ = &twin_header_;
   values_ = twin_values_.data();
-  factor_ = cholmod_copy_factor(other.factor_, &common_);
+  factor_ = cholmod_copy_factor(other.symbolic_, &common_);
   if (factor_ == nullptr) throw std::bad_alloc();
   rhs_ = cholmod_zeros(size_, 1, CHOLMOD_REAL, &common_);
   if (rhs_ == nullptr) throw std::bad_alloc();
@@ -118,6 +122,7 @@ KktSystem::~KktSystem() {
   cholmod_free_dense(&work_y_, &common_);
   cholmod_free_dense(&work_e_, &common_);
   cholmod_free_factor(&factor_, &common_);
+  cholmod_free_factor(&symbolic_, &common_);
   if (!twin_) cholmod_free_sparse(&matrix_, &common_);
   cholmod_finish(&common_);
 }

@@ -64,6 +64,7 @@ class KktSystem {
   std::vector<double> twin_values_;
   bool twin_ = false;
   cholmod_factor* factor_ = nullptr;
+  cholmod_factor* symbolic_ = nullptr;  // the analysis, for twins (an original's only)
   cholmod_dense* rhs_ = nullptr;
   cholmod_dense* solution_ = nullptr;
   cholmod_dense* work_y_ = nullptr;
