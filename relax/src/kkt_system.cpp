@@ -94,6 +94,7 @@ KktSystem::KktSystem(int size, std::vector<std::pair<int, int>> entries) : size_
 
 KktSystem::KktSystem(const KktSystem& other, SamePattern)
     : size_(other.size_), band_(other.band_), lookup_(other.lookup_), twin_(true) {
+  if (other.twin_) throw std::logic_error("KktSystem: a twin of a twin (make it from the original)");
   cholmod_start(&common_);
   common_.print = 0;
   common_.error_handler = nullptr;

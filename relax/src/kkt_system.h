@@ -14,11 +14,13 @@ namespace gwsim::relax::detail {
 /// constructor; factorize() is the numeric LDL^T factorisation on the current values.
 class KktSystem {
  public:
-  /// `entries`: (row, col) pairs of the upper triangle (row <= col), diagonal included,
-  /// duplicates allowed. Precondition: every diagonal entry is present.
+  /// `entries`: (row, col) pairs of either triangle, diagonal included, duplicates allowed;
+  /// already in CSC order (upper triangle, by column, rows ascending, no duplicates) they are
+  /// taken as they are. Precondition: every diagonal entry is present.
   KktSystem(int size, std::vector<std::pair<int, int>> entries);
-  /// A second system on `other`'s pattern (its values zero): the pattern, the slots and the
-  /// symbolic analysis are shared, so this costs no analysis. `other` must outlive it.
+  /// A second system on `other`'s pattern (its values zero): the pattern and the slots are
+  /// shared and the symbolic analysis copied, so this costs no analysis. `other` must outlive
+  /// it and must not be a twin itself (std::logic_error).
   struct SamePattern {};
   KktSystem(const KktSystem& other, SamePattern);
   ~KktSystem();

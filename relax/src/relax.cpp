@@ -573,7 +573,7 @@ class Solver {
     // The upper triangle in CSC order (by column, rows ascending), which KktSystem takes as it is:
     // position block b couples to blocks b - 2 .. b (the bends), length row b to blocks b - 1, b.
     std::vector<std::pair<int, int>> e;
-    e.reserve(static_cast<std::size_t>(n) * 40);
+    e.reserve(static_cast<std::size_t>(n) * 31);  // 3 x 6 + (1 + 2 + 3) position, 7 length entries
     for (int b = 0; b < n; ++b) {
       for (int y = 0; y < 3; ++y)
         for (int c = std::max(0, b - 2); c <= b; ++c)

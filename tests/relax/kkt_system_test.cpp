@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <cmath>
 #include <random>
+#include <stdexcept>
 #include <utility>
 #include <vector>
 
@@ -129,4 +130,5 @@ TEST(KktSystem, ATwinHasValuesAndAFactorisationOfItsOwn) {
   K.solve(b, x_after, zero, 1);
   EXPECT_EQ(x_after, x_before);
   EXPECT_EQ(K.values()[K.slot(0, 0)], ex.value(0, 0, 0.0));
+  EXPECT_THROW(KktSystem(twin, KktSystem::SamePattern{}), std::logic_error);
 }
