@@ -318,12 +318,18 @@ struct MeshWallDistance::Impl {
           const std::size_t fi = static_cast<std::size_t>(f);
           if (stamp[fi] == gather_id) continue;
           stamp[fi] = gather_id;
-          if (std::abs(face_normals[fi].dot(c) - face_offsets[fi]) > radius) continue;  // its plane is farther
-          const auto& t = faces[fi];
-          const double d2 = (c - closest_point_on_triangle(c, vertices[t[0]], vertices[t[1]], vertices[t[2]])).squaredNorm();
-          if (d2 <= r2) gathered.emplace_back(std::sqrt(d2), f);
+          gather_if_within(c, radius, f);
         }
       }
+  }
+
+  // Face f with its distance into `gathered` when it lies within `radius` of c.
+  void gather_if_within(const Eigen::Vector3d& c, double radius, int f) const {
+    const std::size_t fi = static_cast<std::size_t>(f);
+    if (std::abs(face_normals[fi].dot(c) - face_offsets[fi]) > radius) return;  // its plane is farther
+    const auto& t = faces[fi];
+    const double d2 = (c - closest_point_on_triangle(c, vertices[t[0]], vertices[t[1]], vertices[t[2]])).squaredNorm();
+    if (d2 <= radius * radius) gathered.emplace_back(std::sqrt(d2), f);
   }
 
   // Sign of p from its closest point and face (MeshSign).
@@ -425,7 +431,9 @@ struct MeshWallDistance::Impl {
     }
   }
 
-  void list_coarse(Cell& cell) const {
+  // The cell's list from the bins (a coarse cell's; a fine cell's when its coarse cell keeps
+  // none), or the tree when the cell is too far from the wall.
+  void list_from_bins(Cell& cell) const {
     if (too_far(cell)) {
       cell.count = -2;
       return;
@@ -442,25 +450,16 @@ struct MeshWallDistance::Impl {
     int face = -1;
     closest(cell.centre, c, point, face);  // lists the coarse cell first when it is not yet
     set_centre(cell, point, face);
-    if (too_far(cell)) {
-      cell.count = -2;
-      return;
-    }
-    const double radius = list_radius(cell);
-    if (c.count < 0) {
-      gather_faces(cell.centre, radius);
-      set_candidates(cell);
+    if (too_far(cell) || c.count < 0) {
+      list_from_bins(cell);
       return;
     }
     gathered.clear();
-    const double r2 = radius * radius;
+    const double radius = list_radius(cell);
     const double reach = (radius + (cell.centre - c.centre).norm()) * (1 + 1e-12) + 1e-12;
     for (const Candidate* f = c.list; f != c.list + c.count; ++f) {
       if (static_cast<double>(f->key) > reach) break;  // farther than the radius from the fine centre
-      if (std::abs(f->normal.dot(cell.centre) - f->offset) > radius) continue;
-      const auto& t = faces[static_cast<std::size_t>(f->face)];
-      const double d2 = (cell.centre - closest_point_on_triangle(cell.centre, vertices[t[0]], vertices[t[1]], vertices[t[2]])).squaredNorm();
-      if (d2 <= r2) gathered.emplace_back(std::sqrt(d2), f->face);
+      gather_if_within(cell.centre, radius, f->face);
     }
     set_candidates(cell);
   }
@@ -485,7 +484,7 @@ struct MeshWallDistance::Impl {
 
   // Closest face and point of p from the list of `cell` (answering()'s; ties: the lower face index).
   void closest(const Eigen::Vector3d& p, Cell& cell, Eigen::Vector3d& point, int& face) const {
-    if (cell.count == -1) list_coarse(cell);
+    if (cell.count == -1) list_from_bins(cell);
     if (cell.count < 0) {
       const geometry::SurfaceDistance::Closest c = surface.closest(p);
       point = c.point_mm;
