@@ -51,15 +51,7 @@ KktSystem::KktSystem(int size, std::vector<std::pair<int, int>> entries) : size_
   band_ = 0;
   for (const auto& e : entries) band_ = std::max(band_, e.second - e.first);
 
-  cholmod_start(&common_);
-  common_.print = 0;
-  common_.error_handler = nullptr;
-  common_.supernodal = CHOLMOD_SIMPLICIAL;  // LDL^T of a quasi-definite matrix: simplicial only
-  common_.final_ll = 0;
-  common_.nmethods = 1;
-  common_.method[0].ordering = CHOLMOD_NATURAL;  // unknowns are interleaved along the chain already
-  common_.postorder = 0;
-
+  start_cholmod();
   matrix_ = cholmod_allocate_sparse(size, size, entries.size(), /*sorted=*/1, /*packed=*/1, /*stype=*/1,
                                     CHOLMOD_REAL, &common_);
   if (matrix_ == nullptr) throw std::bad_alloc();
@@ -86,23 +78,13 @@ KktSystem::KktSystem(int size, std::vector<std::pair<int, int>> entries) : size_
   // factorisation would copy all of it.
   symbolic_ = cholmod_copy_factor(factor_, &common_);
   if (symbolic_ == nullptr) throw std::bad_alloc();
-  rhs_ = cholmod_zeros(size, 1, CHOLMOD_REAL, &common_);
-  if (rhs_ == nullptr) throw std::bad_alloc();
-  residual_.resize(size);
-  correction_.resize(size);
+  allocate_solve_work();
 }
 
 KktSystem::KktSystem(const KktSystem& other, SamePattern)
-    : size_(other.size_), band_(other.band_), lookup_(other.lookup_), twin_(true) {
-  if (other.twin_) throw std::logic_error("KktSystem: a twin of a twin (make it from the original)");
-  cholmod_start(&common_);
-  common_.print = 0;
-  common_.error_handler = nullptr;
-  common_.supernodal = other.common_.supernodal;
-  common_.final_ll = other.common_.final_ll;
-  common_.nmethods = other.common_.nmethods;
-  common_.method[0].ordering = other.common_.method[0].ordering;
-  common_.postorder = other.common_.postorder;
+    : size_(other.size_), band_(other.band_), lookup_(other.lookup_) {
+  if (other.is_twin()) throw std::logic_error("KktSystem: a twin of a twin (make it from the original)");
+  start_cholmod();
   // The original's column pointers and row indices, with values of its own.
   twin_header_ = *other.matrix_;
   twin_values_.assign(static_cast<std::size_t>(static_cast<const int*>(other.matrix_->p)[size_]), 0.0);
@@ -111,6 +93,21 @@ KktSystem::KktSystem(const KktSystem& other, SamePattern)
   values_ = twin_values_.data();
   factor_ = cholmod_copy_factor(other.symbolic_, &common_);
   if (factor_ == nullptr) throw std::bad_alloc();
+  allocate_solve_work();
+}
+
+void KktSystem::start_cholmod() {
+  cholmod_start(&common_);
+  common_.print = 0;
+  common_.error_handler = nullptr;
+  common_.supernodal = CHOLMOD_SIMPLICIAL;  // LDL^T of a quasi-definite matrix: simplicial only
+  common_.final_ll = 0;
+  common_.nmethods = 1;
+  common_.method[0].ordering = CHOLMOD_NATURAL;  // unknowns are interleaved along the chain already
+  common_.postorder = 0;
+}
+
+void KktSystem::allocate_solve_work() {
   rhs_ = cholmod_zeros(size_, 1, CHOLMOD_REAL, &common_);
   if (rhs_ == nullptr) throw std::bad_alloc();
   residual_.resize(size_);
@@ -124,7 +121,7 @@ KktSystem::~KktSystem() {
   cholmod_free_dense(&work_e_, &common_);
   cholmod_free_factor(&factor_, &common_);
   cholmod_free_factor(&symbolic_, &common_);
-  if (!twin_) cholmod_free_sparse(&matrix_, &common_);
+  if (!is_twin()) cholmod_free_sparse(&matrix_, &common_);
   cholmod_finish(&common_);
 }
 

@@ -54,6 +54,9 @@ class KktSystem {
 
  private:
   void solve_once(const std::vector<double>& b, std::vector<double>& x);
+  void start_cholmod();        // common_ with this system's settings (both constructors)
+  void allocate_solve_work();  // rhs_ and the refinement vectors
+  bool is_twin() const { return matrix_ == &twin_header_; }
 
   int size_ = 0;
   int band_ = 0;
@@ -64,7 +67,6 @@ class KktSystem {
   cholmod_sparse* matrix_ = nullptr;  // a twin's: twin_header_, on the original's columns and rows
   cholmod_sparse twin_header_{};
   std::vector<double> twin_values_;
-  bool twin_ = false;
   cholmod_factor* factor_ = nullptr;
   cholmod_factor* symbolic_ = nullptr;  // the analysis, for twins (an original's only)
   cholmod_dense* rhs_ = nullptr;
