@@ -93,22 +93,6 @@ std::vector<Vector3d> longest_route(const Centerline& cl) {
   return selection::plan_route(cl, selection::widest_end_node(cl), selection::Target{}).points;
 }
 
-// A wire of `segments` laid along `route` (0.9 of its length), EI = 10 N*mm^2.
-navigation::Guidewire wire_on_route(const std::vector<Vector3d>& route, int segments) {
-  std::vector<double> s(route.size(), 0.0);
-  for (std::size_t i = 1; i < route.size(); ++i) s[i] = s[i - 1] + (route[i] - route[i - 1]).norm();
-  navigation::WireProperties p = relax::fixtures::test_wire(segments, 1e-6, 1000);
-  p.segment_length_mm = 0.9 * s.back() / segments;
-  p.stiffness = 10.0 / p.segment_length_mm;
-  auto at = [route, s](double arc) {
-    const auto it = std::upper_bound(s.begin(), s.end(), arc);
-    const std::size_t i = std::clamp<std::size_t>(static_cast<std::size_t>(it - s.begin()), 1, s.size() - 1);
-    const double u = std::clamp((arc - s[i - 1]) / std::max(s[i] - s[i - 1], 1e-12), 0.0, 1.0);
-    return Vector3d((1 - u) * route[i - 1] + u * route[i]);
-  };
-  return relax::fixtures::wire_along(p, at);
-}
-
 const std::filesystem::path kData = GWSIM_SHARED_DATA_DIR;
 
 Fixture route_fixture(const std::string& name, int segments) {
@@ -118,7 +102,7 @@ Fixture route_fixture(const std::string& name, int segments) {
     f.fresh_wall = [] { return std::make_shared<relax::CenterlineWallDistance>(cl); };
     static const auto wall = f.fresh_wall();
     f.wall = wall;
-    f.wire = wire_on_route(longest_route(cl), segments);
+    f.wire = relax::fixtures::wire_on_route(longest_route(cl), segments);
     return f;
   }
   const auto surface = kData / "vmtk-aorta" / "aorta-surface.stl";
@@ -146,7 +130,7 @@ Fixture route_fixture(const std::string& name, int segments) {
     static const auto wall = f.fresh_wall();
     f.wall = wall;
   }
-  f.wire = wire_on_route(longest_route(cl), segments);
+  f.wire = relax::fixtures::wire_on_route(longest_route(cl), segments);
   return f;
 }
 

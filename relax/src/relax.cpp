@@ -715,13 +715,7 @@ class Solver {
           continue;
         }
         double move = 0, slope = 0;
-        last_slope_ = 0;
-        step_.resize(n);
-        for (int b = 0; b < n; ++b) {
-          step_[b] = Vec3(sol_[kBlock * b], sol_[kBlock * b + 1], sol_[kBlock * b + 2]);
-          move = std::max(move, step_[b].norm());
-          slope += grad_[b].dot(step_[b]);
-        }
+        read_step(move, slope);
         last_step = move;
         last_slope_ = slope;
         // A step below the tolerance solves the barrier problem as well as the optimality error
@@ -757,6 +751,16 @@ class Solver {
         // (on the scale of r), not the chain's, that limit such a step (at 4 l alone phantom/1000
         // spent 6 iterations moving 0.45 mm each).
         const double max_step = o_.max_step_mm > 0 ? o_.max_step_mm : 4.0 * std::max(pb_.l, pb_.r);
+        // A step many caps long follows a soft mode of the chain (the wire sliding along the
+        // vessel, its bending barely changed), and cut to the cap it would leave every stiff
+        // component at the same small fraction (phantom/1000 once took a 210 mm step at 0.0076).
+        // Solved again with more damping instead, a step about the cap long that takes the stiff
+        // components whole (a trust-region step); the running tau stays as it is.
+        if (feasible && o_.long_step_damping_caps > 0 && move > o_.long_step_damping_caps * max_step &&
+            damp_to_length(max_step, move, slope)) {
+          last_step = move;
+          last_slope_ = slope;
+        }
         double a_max = move > max_step ? max_step / move : 1.0;
         const double ftb = std::max(0.99, 1.0 - mu_ / e_scale_);
         ftb_ = ftb;
@@ -939,6 +943,58 @@ class Solver {
     factorizations = factorizations_;
     if (debug_) std::fprintf(stderr, "done it %d status %d feasible_start %d fact %d E %.6g\n", iterations, static_cast<int>(status), start_feasible_ ? 1 : 0, factorizations_, energy_of(P));
     return status;
+  }
+
+  // step_ from the solution sol_: its largest joint move (mm) and its slope grad . step.
+  void read_step(double& move, double& slope) {
+    const int n = pb_.n;
+    move = 0, slope = 0;
+    step_.resize(n);
+    for (int b = 0; b < n; ++b) {
+      step_[b] = Vec3(sol_[kBlock * b], sol_[kBlock * b + 1], sol_[kBlock * b + 2]);
+      move = std::max(move, step_[b].norm());
+      slope += grad_[b].dot(step_[b]);
+    }
+  }
+
+  // The step in step_ (its largest joint move `move` and slope `slope`, from the system as
+  // assembled and factorised), solved again with more damping on the positions so that a step
+  // along one mode of the model would shrink to `length`: that mode's stiffness is estimated by
+  // the step's Rayleigh quotient -slope / |step|^2 (the damping already in the system included),
+  // and the damping added is that stiffness times (move / length - 1). The factorisation stays
+  // the damped one (the step's own model, which the trial's corrections use too). Nothing changes
+  // when the damped system does not factorise with the right inertia or gives a non-finite step
+  // (then false).
+  bool damp_to_length(double length, double& move, double& slope) {
+    const int n = pb_.n;
+    double norm2 = 0;
+    for (const Vec3& s : step_) norm2 += s.squaredNorm();
+    const double stiffness = -slope / norm2;
+    if (!(stiffness > 0) || !std::isfinite(stiffness)) return false;
+    const double extra = stiffness * (move / length - 1);
+    auto add_damping = [&](double d) {
+      for (int b = 0; b < n; ++b)
+        for (int x = 0; x < 3; ++x) kkt_->at(kBlock * b + x, kBlock * b + x) += d;
+    };
+    add_damping(extra);
+    ++factorizations_;
+    bool ok = kkt_->factorize() && kkt_->negative_pivots() == n;
+    if (ok) {
+      kkt_->solve(rhs_, damped_, shift_, 1);
+      for (double x : damped_) ok = ok && std::isfinite(x);
+    }
+    if (debug_)
+      std::fprintf(stderr, "  damped: move %.3g to %.3g, stiffness %.3g, tau + %.3g, ok %d\n", move, length, stiffness,
+                   extra, ok ? 1 : 0);
+    if (!ok) {
+      add_damping(-extra);
+      ++factorizations_;
+      kkt_->factorize();  // it factorised before
+      return false;
+    }
+    sol_.swap(damped_);
+    read_step(move, slope);
+    return true;
   }
 
   bool start_feasible() const { return start_feasible_; }
@@ -1699,6 +1755,7 @@ class Solver {
   double step_tol_;
   double energy_tol_;
   int size_ = 0;
+  std::vector<double> damped_;  // damp_to_length's solution
   std::unique_ptr<detail::KktSystem> kkt_, kkt_projection_;  // in this order: the twin goes first
   std::vector<std::pair<int, int>> probe_;  // (kind, block): probe_step
   std::vector<std::array<int, 9>> block_slots_;  // add_block's slots, in kkt_ and kkt_projection_ alike
@@ -1780,6 +1837,8 @@ void validate_input(const navigation::Guidewire& wire, const RelaxOptions& o) {
   require(std::isfinite(o.step_tolerance_mm), "step_tolerance_mm", "must be finite");
   require(std::isfinite(o.energy_tolerance) && o.energy_tolerance >= 0, "energy_tolerance", "must be >= 0");
   require(std::isfinite(o.max_step_mm), "max_step_mm", "must be finite");
+  require(std::isfinite(o.long_step_damping_caps) && !(o.long_step_damping_caps > 0 && o.long_step_damping_caps < 1),
+          "long_step_damping_caps", "must be >= 1, or <= 0 (off)");
   require(o.max_line_search_steps >= 1, "max_line_search_steps", "must be >= 1");
 }
 

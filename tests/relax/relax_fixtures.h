@@ -7,8 +7,10 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 
+#include <algorithm>
 #include <cmath>
 #include <functional>
+#include <vector>
 
 namespace gwsim::relax::fixtures {
 
@@ -69,6 +71,22 @@ inline navigation::WireProperties test_wire(int segments, double tolerance_mm, i
   p.home_springs.tolerance_mm = tolerance_mm;
   p.home_springs.max_iterations = max_iterations;
   return p;
+}
+
+/// A wire of `segments` laid along the polyline `route` (0.9 of its length), EI = 10 N*mm^2.
+inline navigation::Guidewire wire_on_route(const std::vector<Eigen::Vector3d>& route, int segments) {
+  std::vector<double> s(route.size(), 0.0);
+  for (std::size_t i = 1; i < route.size(); ++i) s[i] = s[i - 1] + (route[i] - route[i - 1]).norm();
+  navigation::WireProperties p = test_wire(segments, 1e-6, 1000);
+  p.segment_length_mm = 0.9 * s.back() / segments;
+  p.stiffness = 10.0 / p.segment_length_mm;
+  auto at = [route, s](double arc) {
+    const auto it = std::upper_bound(s.begin(), s.end(), arc);
+    const std::size_t i = std::clamp<std::size_t>(static_cast<std::size_t>(it - s.begin()), 1, s.size() - 1);
+    const double u = std::clamp((arc - s[i - 1]) / std::max(s[i] - s[i - 1], 1e-12), 0.0, 1.0);
+    return Eigen::Vector3d((1 - u) * route[i - 1] + u * route[i]);
+  };
+  return wire_along(p, at);
 }
 
 }  // namespace gwsim::relax::fixtures

@@ -3,6 +3,7 @@
 #include <gwsim/core/error.h>
 #include <gwsim/navigation/wire.h>
 #include <gwsim/segmentation/phantom.h>
+#include <gwsim/selection/route.h>
 
 #include <gwsim/geometry/queries.h>
 
@@ -130,6 +131,28 @@ TEST(Relax, InvariantsInTorusAndDeterministic) {
   EXPECT_EQ(a.energy_after_nmm, b.energy_after_nmm);
 }
 
+TEST(Relax, NewtonStepsManyCapsLongAreDampedToTheCap) {
+  // The bench's phantom/1000 wire: 1000 segments of 0.113 mm (r = 0.4 mm: the step cap is
+  // 4 r = 1.6 mm) along the phantom's longest route. Some of its Newton steps follow the soft mode
+  // of the chain, the wire sliding along the vessel, up to 130 caps long. Damped to the cap (the
+  // default), the relaxation needs fewer iterations than with each such step cut to the cap
+  // (16 and 22 when written), and ends no higher.
+  const auto tube = segmentation::paper_phantom();
+  const Centerline cl = tube.centerline();
+  const auto wire = relax::fixtures::wire_on_route(
+      selection::plan_route(cl, selection::widest_end_node(cl), selection::Target{}).points, 1000);
+  const relax::CenterlineWallDistance wall(cl);
+  relax::RelaxOptions cut;
+  cut.long_step_damping_caps = 0;
+  const auto damped = relax::relax(wire, wall);
+  const auto plain = relax::relax(wire, wall, cut);
+  EXPECT_EQ(damped.status, relax::RelaxStatus::Converged);
+  EXPECT_EQ(plain.status, relax::RelaxStatus::Converged);
+  expect_invariants(damped, wire, tube, 1e-5);
+  EXPECT_LT(damped.iterations, plain.iterations);
+  EXPECT_LE(damped.energy_after_nmm, plain.energy_after_nmm * (1 + 1e-6));
+}
+
 TEST(Relax, RelaxingARelaxedWireDoesNotRaiseItsEnergy) {
   // The barrier keeps contacts mu / z off the wall; a start that is already optimal must come
   // back no worse (the lowest-energy feasible iterate is returned).
@@ -246,6 +269,9 @@ TEST(Relax, NothingToRelaxAndInvalidInput) {
   EXPECT_THROW(relax::relax(bad, wall), InvalidInputError);
   relax::RelaxOptions o;
   o.wall_tolerance_mm = -1;
+  EXPECT_THROW(relax::relax(in_sheath, wall, o), InvalidInputError);
+  o = {};
+  o.long_step_damping_caps = 0.5;  // would damp steps shorter than the cap less than the model does
   EXPECT_THROW(relax::relax(in_sheath, wall, o), InvalidInputError);
   EXPECT_THROW(relax::CallableWallDistance::from_value(nullptr), InvalidInputError);
 }

@@ -67,7 +67,13 @@
 // mu <- max(1e-11 e_s, min(mu / 5, mu^1.5)). The multipliers take the fraction-
 // to-the-boundary step and stay within 1e10 of mu / slack.
 // Line search on phi_mu (Armijo), from the largest step that keeps the linearised slacks >= 1% of
-// theirs and moves no joint more than max_step_mm (4 max(l, r)): every segment of x + alpha dx is first
+// theirs and moves no joint more than max_step_mm (4 max(l, r)). A Newton step longer than
+// long_step_damping_caps such caps is first solved again with the Levenberg term raised, for that
+// step alone, by q (|dx|_max / cap - 1), q = -grad phi_mu . dx / |dx|^2 the damped model's
+// stiffness along the step: a step along one soft mode of the chain (the wire sliding along the
+// vessel, its bending barely changed) then comes out about the cap long with its stiff
+// components whole, where cutting it to the cap would cut them too (a trust-region step).
+// Every segment of x + alpha dx is first
 // re-laid at length l along its new direction (so a turning stretch of chain moves along arcs,
 // not straight lines), then gets one second-order correction with the same factorisation (the
 // residuals of the strongly weighted constraints at that trial point, none when none misses its
@@ -323,6 +329,8 @@ struct RelaxOptions {
                                        ///< contacts within half of it
   double angle_tolerance_rad = 1e-6;   ///< accepted bend past theta_max (rad)
   double max_step_mm = -1.0;           ///< cap on one step's largest joint move; < 0: 4 max(l, r)
+  double long_step_damping_caps = 4.0; ///< a Newton step longer than this many caps is solved again
+                                       ///< with more damping, to about the cap; <= 0: never (else >= 1)
   int max_active_set_iterations = 10;  ///< unused since the interior-point solver (kept for compatibility)
   int max_line_search_steps = 12;      ///< step halvings before a Levenberg retry
   bool second_order_correction = true; ///< correct trials with their length / strong-constraint residuals
