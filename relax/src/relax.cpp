@@ -117,10 +117,15 @@ void exact_energy(const Problem& pb, const std::vector<Vec3>& P, bool need_rot, 
   const double l = pb.l;
   out.bending = out.home = 0;
   out.angle_excess = -std::numeric_limits<double>::infinity();
-  if (need_rot) out.rest_rot.assign(N, Mat3::Identity());
-  out.excess.assign(N, -std::numeric_limits<double>::infinity());
-  out.bend.assign(N, -std::numeric_limits<double>::infinity());
+  // Sized once: joint 0's (and a straight wire's every) rest rotation is the identity, and a
+  // shaped tip's others are all set below (a trial of a 1000-segment wire rewrote 72 kB here).
+  if (need_rot && out.rest_rot.size() != static_cast<std::size_t>(N)) out.rest_rot.assign(N, Mat3::Identity());
   const int first_checked = std::max(pb.f, 1);
+  // Joints before first_checked stay at -inf; every later one is set below.
+  if (out.excess.size() != static_cast<std::size_t>(N)) {
+    out.excess.assign(N, -std::numeric_limits<double>::infinity());
+    out.bend.assign(N, -std::numeric_limits<double>::infinity());
+  }
   // The chord form of |theta - rest| <= theta_max (the T rows), once per configuration: merit,
   // admissibility and the trial bounds all read it.
   auto set_excess = [&](int i, double excess) {
@@ -648,6 +653,7 @@ class Solver {
     int remodels = 0;  // of this iterate (remodel_unseen_peak)
     while (iterations < max_iter_) {
       build_constraints(P, es, ws);
+      update_chord_terms(P, es);
       const bool feasible = all_ok();
       // Monotone barrier update (Fiacco-McCormick as in IPOPT): shrink mu once the barrier
       // problem is solved to 10 mu, superlinearly (mu^1.5 in units of e_scale).
@@ -1326,13 +1332,12 @@ class Solver {
   // grad E + A_L^T nu + sum z a, and complementarity s z - mu.
   double barrier_error(const std::vector<Vec3>& P, const ExactState& es) {
     const int n = pb_.n, f = pb_.f;
-    std::vector<Vec3> r(n, Vec3::Zero());
+    std::vector<Vec3>& r = residual_;
+    r.assign(n, Vec3::Zero());
     for (int i = std::max(f, 1); i < pb_.N; ++i) {
       const Mat3& R = es.rest_rot[i];
-      const Vec3 d = chord(pb_, P, R, i);
-      double g1, g2;
-      pb_.chord.derivs(d.squaredNorm(), g1, g2);
-      const Vec3 gd = 2 * g1 * d;
+      const ChordTerms& ct = chord_terms_[i];
+      const Vec3 gd = 2 * ct.g1 * ct.d;
       const std::array<Mat3, 3> C = {R / pb_.l, -(Mat3::Identity() + R) / pb_.l, Mat3::Identity() / pb_.l};
       const std::array<int, 3> blk = {block_of(i - 1), block_of(i), block_of(i + 1)};
       for (int a = 0; a < 3; ++a)
@@ -1375,7 +1380,18 @@ class Solver {
       }
   }
 
-  // Condensed primal-dual system: H + sum w a a^T (+ z * curvature), lengths as rows.
+  // chord_terms_ at the iterate P: barrier_error and every assembly of the iterate read them.
+  void update_chord_terms(const std::vector<Vec3>& P, const ExactState& es) {
+    chord_terms_.resize(pb_.N);
+    for (int i = std::max(pb_.f, 1); i < pb_.N; ++i) {
+      ChordTerms& ct = chord_terms_[i];
+      ct.d = chord(pb_, P, es.rest_rot[i], i);
+      pb_.chord.derivs(ct.d.squaredNorm(), ct.g1, ct.g2);
+    }
+  }
+
+  // Condensed primal-dual system: H + sum w a a^T (+ z * curvature), lengths as rows. Needs
+  // chord_terms_ of P.
   void assemble(const std::vector<Vec3>& P, const ExactState& es, double tau) {
     const int n = pb_.n, f = pb_.f;
     kkt_->clear_values();
@@ -1384,9 +1400,8 @@ class Solver {
     grad_.assign(n, Vec3::Zero());
     for (int i = std::max(f, 1); i < pb_.N; ++i) {
       const Mat3& R = es.rest_rot[i];
-      const Vec3 d = chord(pb_, P, R, i);
-      double g1, g2;
-      pb_.chord.derivs(d.squaredNorm(), g1, g2);
+      const Vec3& d = chord_terms_[i].d;
+      const double g1 = chord_terms_[i].g1, g2 = chord_terms_[i].g2;
       const Mat3 M = 2 * g1 * Mat3::Identity() + 4 * g2 * d * d.transpose();
       const Vec3 gd = 2 * g1 * d;
       const std::array<int, 3> blk = {block_of(i - 1), block_of(i), block_of(i + 1)};
@@ -1483,21 +1498,23 @@ class Solver {
   // large barrier weight and the lengths, at the trial point), then exact lengths.
   void make_trial(const std::vector<Vec3>& P, double alpha, std::vector<Vec3>& out) {
     const int n = pb_.n, f = pb_.f;
-    std::vector<Vec3> Q = P;
+    std::vector<Vec3>& Q = trial_q_;  // buffers reused by every trial (and swapped with `out`)
+    std::vector<Vec3>& T = trial_t_;
+    Q = P;
     for (int b = 0; b < n; ++b) Q[f + 1 + b] += alpha * step_[b];
     // Exact lengths first, and the corrections measured there: a long step that turns a stretch
     // of the chain (the wire sliding along a bent vessel) moves its far joints along straight
     // lines in P + alpha dx, but along arcs once each segment is re-laid with its new direction.
     // Residuals taken at the straight-line point would be those of a configuration far off the
     // one tried.
-    std::vector<Vec3> T;
     reproject(Q, T);
     Q.swap(T);
     // One correction: once the trial is re-laid its lengths are exact to rounding, so only the
     // strongly weighted constraints that miss their linear model call for a solve (a second
     // round for the residual lengths alone corrected them by 1e-16 l, at one solve per trial).
     if (o_.second_order_correction) {
-      std::vector<double> rhs(size_, 0.0);
+      std::vector<double>& rhs = trial_rhs_;
+      rhs.assign(size_, 0.0);
       for (int b = 0; b < n; ++b) {
         const int j = f + 1 + b;
         rhs[kBlock * b + 3] = -((Q[j] - Q[j - 1]).squaredNorm() - pb_.l * pb_.l) / (2 * pb_.l);
@@ -1756,6 +1773,15 @@ class Solver {
   double energy_tol_;
   int size_ = 0;
   std::vector<double> damped_;  // damp_to_length's solution
+  // Joint i's chord d_i and G'(|d_i|^2), G''(|d_i|^2) at the iterate (update_chord_terms).
+  struct ChordTerms {
+    Vec3 d = Vec3::Zero();
+    double g1 = 0, g2 = 0;
+  };
+  std::vector<ChordTerms> chord_terms_;
+  std::vector<Vec3> residual_;  // barrier_error's dual residual
+  std::vector<Vec3> trial_q_, trial_t_;  // make_trial's buffers
+  std::vector<double> trial_rhs_;
   std::unique_ptr<detail::KktSystem> kkt_, kkt_projection_;  // in this order: the twin goes first
   std::vector<std::pair<int, int>> probe_;  // (kind, block): probe_step
   std::vector<std::array<int, 9>> block_slots_;  // add_block's slots, in kkt_ and kkt_projection_ alike

@@ -685,24 +685,24 @@ struct CenterlineWallDistance::Impl {
     return id;
   }
 
-  // Depth-first over the hierarchy: a node whose lower bound on its segments' values at p
-  // (distance to its sphere less its largest radius) makes skip(bound) true is passed over;
-  // leaf(begin, end) gets the segment ranges reached. With nearer_first the child with the lower
-  // bound goes first (a shrinking bound prunes more), else the left one.
+  // A lower bound on the values at p of node nd's segments: the distance to its sphere less its
+  // largest radius.
+  static double lower_bound(const Node& nd, const Eigen::Vector3d& p) { return (p - nd.centre).norm() - nd.radius - nd.r_max; }
+
+  // Depth-first over the hierarchy: a node for which skip(node) is true (from its lower_bound)
+  // is passed over; leaf(begin, end) gets the segment ranges reached. With nearer_first the
+  // child with the lower bound goes first (a shrinking bound prunes more), else the left one.
   template <class Skip, class Leaf>
   void walk(const Eigen::Vector3d& p, bool nearer_first, Skip&& skip, Leaf&& leaf) const {
     if (nodes.empty()) return;
     std::array<int, 128> stack{};
     int top = 0;
     stack[top++] = 0;
-    auto lower = [&](int id) {
-      const Node& nd = nodes[static_cast<std::size_t>(id)];
-      return (p - nd.centre).norm() - nd.radius - nd.r_max;
-    };
+    auto lower = [&](int id) { return lower_bound(nodes[static_cast<std::size_t>(id)], p); };
     while (top > 0) {
       const int id = stack[--top];
-      if (skip(lower(id))) continue;
       const Node& nd = nodes[static_cast<std::size_t>(id)];
+      if (skip(nd)) continue;
       if (nd.left < 0 || top + 2 > static_cast<int>(stack.size())) {
         leaf(nd.begin, nd.end);
         continue;
@@ -715,9 +715,16 @@ struct CenterlineWallDistance::Impl {
 
   // Calls visit(i, value of segment i at p) for every segment whose value at p can be <= `bound`
   // (at least those; each once).
+  // A node is skipped when its lower bound exceeds `bound` by 1e-9 mm, which the squared
+  // distance tells without a square root (a gather walks a dozen nodes); the margin is far
+  // above the rounding of either form, so no node that can hold such a segment is skipped.
   template <class Visit>
   void segments_below(const Eigen::Vector3d& p, double bound, Visit&& visit) const {
-    walk(p, false, [bound](double lb) { return lb > bound; }, [&](int begin, int end) {
+    auto skip = [&p, bound](const Node& nd) {
+      const double reach = bound + nd.radius + nd.r_max + 1e-9;
+      return reach < 0 || (p - nd.centre).squaredNorm() > reach * reach;
+    };
+    walk(p, false, skip, [&](int begin, int end) {
       for (int i = begin; i < end; ++i) visit(i, capsule_value(segments[static_cast<std::size_t>(i)], p));
     });
   }
@@ -732,7 +739,11 @@ struct CenterlineWallDistance::Impl {
   // best (with a margin: a tie is never skipped).
   Best nearest_segment(const Eigen::Vector3d& p) const {
     Best best;
-    walk(p, true, [&best](double lb) { return lb - 1e-9 * (1 + std::abs(lb)) > best.value; }, [&](int begin, int end) {
+    auto skip = [&p, &best](const Node& nd) {
+      const double lb = lower_bound(nd, p);
+      return lb - 1e-9 * (1 + std::abs(lb)) > best.value;
+    };
+    walk(p, true, skip, [&](int begin, int end) {
       for (int i = begin; i < end; ++i) best.consider(segments[static_cast<std::size_t>(i)], i, p);
     });
     return best;
