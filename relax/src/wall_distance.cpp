@@ -687,7 +687,9 @@ struct CenterlineWallDistance::Impl {
 
   // A lower bound on the values at p of node nd's segments: the distance to its sphere less its
   // largest radius.
-  static double lower_bound(const Node& nd, const Eigen::Vector3d& p) { return (p - nd.centre).norm() - nd.radius - nd.r_max; }
+  static double lower_bound(const Node& nd, const Eigen::Vector3d& p) {
+    return (p - nd.centre).norm() - nd.radius - nd.r_max;
+  }
 
   // Depth-first over the hierarchy: a node for which skip(node) is true (from its lower_bound)
   // is passed over; leaf(begin, end) gets the segment ranges reached. With nearer_first the
@@ -714,10 +716,10 @@ struct CenterlineWallDistance::Impl {
   }
 
   // Calls visit(i, value of segment i at p) for every segment whose value at p can be <= `bound`
-  // (at least those; each once).
-  // A node is skipped when its lower bound exceeds `bound` by 1e-9 mm, which the squared
-  // distance tells without a square root (a gather walks a dozen nodes); the margin is far
-  // above the rounding of either form, so no node that can hold such a segment is skipped.
+  // (at least those; each once). A node is skipped when its lower bound exceeds `bound` by
+  // 1e-9 mm, which the squared distance tells without a square root (a gather walks a dozen
+  // nodes); the margin is far above the rounding of either form, so no node that can hold such
+  // a segment is skipped.
   template <class Visit>
   void segments_below(const Eigen::Vector3d& p, double bound, Visit&& visit) const {
     auto skip = [&p, bound](const Node& nd) {
