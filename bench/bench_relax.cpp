@@ -29,7 +29,6 @@
 // before; cold_ms is one gwsim relaxation on a new wall (the cost of a first relaxation).
 
 #include <gwsim/relax/relax.h>
-#include <gwsim/selection/route.h>
 
 #include <gwsim/core/centerline.h>
 #include <gwsim/geometry/centerline_io.h>
@@ -87,12 +86,6 @@ Fixture helix_fixture(int segments) {
   return f;
 }
 
-// The longest route from the free end of the widest branch (as gwsim reproduce picks its entry),
-// as a polyline of centerline nodes.
-std::vector<Vector3d> longest_route(const Centerline& cl) {
-  return selection::plan_route(cl, selection::widest_end_node(cl), selection::Target{}).points;
-}
-
 const std::filesystem::path kData = GWSIM_SHARED_DATA_DIR;
 
 Fixture route_fixture(const std::string& name, int segments) {
@@ -102,7 +95,7 @@ Fixture route_fixture(const std::string& name, int segments) {
     f.fresh_wall = [] { return std::make_shared<relax::CenterlineWallDistance>(cl); };
     static const auto wall = f.fresh_wall();
     f.wall = wall;
-    f.wire = relax::fixtures::wire_on_route(longest_route(cl), segments);
+    f.wire = relax::fixtures::wire_on_route(relax::fixtures::longest_route(cl), segments);
     return f;
   }
   const auto surface = kData / "vmtk-aorta" / "aorta-surface.stl";
@@ -130,7 +123,7 @@ Fixture route_fixture(const std::string& name, int segments) {
     static const auto wall = f.fresh_wall();
     f.wall = wall;
   }
-  f.wire = relax::fixtures::wire_on_route(longest_route(cl), segments);
+  f.wire = relax::fixtures::wire_on_route(relax::fixtures::longest_route(cl), segments);
   return f;
 }
 

@@ -713,10 +713,7 @@ class Solver {
           tau = std::max(tau * 100, 1e-6 * h_scale_);
           continue;
         }
-        kkt_->solve(rhs_, sol_, shift_, 1);
-        bool finite = true;
-        for (double x : sol_) finite = finite && std::isfinite(x);
-        if (!finite) {
+        if (!solve_step(sol_)) {
           tau = std::max(tau * 100, 1e-6 * h_scale_);
           continue;
         }
@@ -951,6 +948,14 @@ class Solver {
     return status;
   }
 
+  // The step of the factorised system into x (one refinement); false when it is not finite.
+  bool solve_step(std::vector<double>& x) {
+    kkt_->solve(rhs_, x, shift_, 1);
+    for (double v : x)
+      if (!std::isfinite(v)) return false;
+    return true;
+  }
+
   // step_ from the solution sol_: its largest joint move (mm) and its slope grad . step.
   void read_step(double& move, double& slope) {
     const int n = pb_.n;
@@ -984,11 +989,7 @@ class Solver {
     };
     add_damping(extra);
     ++factorizations_;
-    bool ok = kkt_->factorize() && kkt_->negative_pivots() == n;
-    if (ok) {
-      kkt_->solve(rhs_, damped_, shift_, 1);
-      for (double x : damped_) ok = ok && std::isfinite(x);
-    }
+    const bool ok = kkt_->factorize() && kkt_->negative_pivots() == n && solve_step(damped_);
     if (debug_)
       std::fprintf(stderr, "  damped: move %.3g to %.3g, stiffness %.3g, tau + %.3g, ok %d\n", move, length, stiffness,
                    extra, ok ? 1 : 0);

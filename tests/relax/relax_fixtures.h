@@ -1,8 +1,11 @@
 #pragma once
-// Shared fixtures of the relax tests and bench: analytic torus wall, wires laid along a path.
+// Shared fixtures of the relax tests and bench: analytic torus wall, wires laid along a path or
+// a centerline route.
 
+#include <gwsim/core/centerline.h>
 #include <gwsim/navigation/wire.h>
 #include <gwsim/relax/relax.h>
+#include <gwsim/selection/route.h>
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
@@ -71,6 +74,12 @@ inline navigation::WireProperties test_wire(int segments, double tolerance_mm, i
   p.home_springs.tolerance_mm = tolerance_mm;
   p.home_springs.max_iterations = max_iterations;
   return p;
+}
+
+/// The longest route from the free end of the widest branch (as gwsim reproduce picks its entry),
+/// as a polyline of centerline nodes.
+inline std::vector<Eigen::Vector3d> longest_route(const Centerline& cl) {
+  return selection::plan_route(cl, selection::widest_end_node(cl), selection::Target{}).points;
 }
 
 /// A wire of `segments` laid along the polyline `route` (0.9 of its length), EI = 10 N*mm^2.

@@ -3,7 +3,6 @@
 #include <gwsim/core/error.h>
 #include <gwsim/navigation/wire.h>
 #include <gwsim/segmentation/phantom.h>
-#include <gwsim/selection/route.h>
 
 #include <gwsim/geometry/queries.h>
 
@@ -139,8 +138,7 @@ TEST(Relax, NewtonStepsManyCapsLongAreDampedToTheCap) {
   // (16 and 22 when written), and ends no higher.
   const auto tube = segmentation::paper_phantom();
   const Centerline cl = tube.centerline();
-  const auto wire = relax::fixtures::wire_on_route(
-      selection::plan_route(cl, selection::widest_end_node(cl), selection::Target{}).points, 1000);
+  const auto wire = relax::fixtures::wire_on_route(relax::fixtures::longest_route(cl), 1000);
   const relax::CenterlineWallDistance wall(cl);
   relax::RelaxOptions cut;
   cut.long_step_damping_caps = 0;
