@@ -158,14 +158,19 @@ void KktSystem::multiply(const std::vector<double>& x, const std::vector<double>
   const auto* colp = static_cast<const int*>(matrix_->p);
   const auto* rowi = static_cast<const int*>(matrix_->i);
   y.assign(size_, 0.0);
+  // Each column's rows ascend and end on the diagonal (every diagonal entry is present).
   for (int c = 0; c < size_; ++c) {
-    for (int k = colp[c]; k < colp[c + 1]; ++k) {
+    const int diagonal = colp[c + 1] - 1;
+    const double xc = x[c];
+    double yc = y[c];
+    for (int k = colp[c]; k < diagonal; ++k) {
       const int r = rowi[k];
       const double v = values_[k];
-      y[r] += v * x[c];
-      if (r != c) y[c] += v * x[r];
+      y[r] += v * xc;
+      yc += v * x[r];
     }
-    y[c] += shift[c] * x[c];
+    yc += values_[diagonal] * xc;
+    y[c] = yc + shift[c] * xc;
   }
 }
 

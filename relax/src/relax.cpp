@@ -188,6 +188,7 @@ struct Crease {
 struct WallState {
   std::vector<double> joint_d;  // index j - f, j = f..N (j = f is fixed: only bounds segment f)
   std::vector<Vec3> joint_g;
+  std::vector<int> joint_feature;  // what the wall found nearest the joint (WallDistance::hessian_in)
   std::vector<double> seg_max;     // largest wall value over segment a (ends included)
   std::vector<char> seg_interior;  // that largest value lies strictly inside the segment
   std::vector<double> seg_s, seg_d;  // where (segment parameter) and what, when interior
@@ -219,9 +220,12 @@ struct NearWall {
   std::vector<WallNeighbourhood>* hoods = nullptr;  // one per free segment; null: global queries
   double hood_radius_mm = 0;
   double evaluate(const Vec3& p, Vec3* gradient) const { return wall.evaluate_near_wall(p, gradient, depth_mm); }
-  double evaluate(const Vec3& p, Vec3* gradient, int segment) const {
-    if (hoods == nullptr || segment < 0) return evaluate(p, gradient);
-    return wall.evaluate_near_wall_in((*hoods)[segment], p, gradient, depth_mm);
+  double evaluate(const Vec3& p, Vec3* gradient, int segment, int* feature = nullptr) const {
+    if (hoods == nullptr || segment < 0) {
+      if (feature) *feature = -1;
+      return evaluate(p, gradient);
+    }
+    return wall.evaluate_near_wall_in((*hoods)[segment], p, gradient, depth_mm, feature);
   }
   void prepare(int segment, const Vec3& p0, const Vec3& p1) const {
     if (hoods == nullptr) return;
@@ -239,9 +243,10 @@ struct NearWall {
     }
     return wall.max_slope();
   }
-  Mat3 hessian(const Vec3& p, int segment) const {
+  // `feature`: -1, or what evaluate() found at this same p.
+  Mat3 hessian(const Vec3& p, int segment, int feature = -1) const {
     if (hoods == nullptr || segment < 0) return wall.hessian(p);
-    return wall.hessian_in((*hoods)[segment], p);
+    return wall.hessian_in((*hoods)[segment], p, feature);
   }
 };
 
@@ -280,9 +285,10 @@ constexpr int kExtraCreases = 2;  // creases modelled under one segment besides 
 constexpr double kHintSpacing = 1e-3;  // of the segment: peaks this close are one (hinted searches)
 constexpr int kHiddenDepth = 3;  // halvings of a sample interval searched for a hidden peak
 using Peaks = std::array<Peak, 1 + kExtraCreases>;
+// Set field by field where it is taken (interior_max's arrays of them are never cleared).
 struct Sample {
-  double s = 0, d = 0, m = 0;  // parameter, wall value, slope d/ds
-  Vec3 g = Vec3::Zero();
+  double s, d, m;  // parameter, wall value, slope d/ds
+  Vec3 g;
 };
 Peak peak_at(const Sample& x) { return {x.s, x.d, x.g, Crease{}}; }
 
@@ -309,7 +315,9 @@ int interior_max(const NearWall& wall, int segment, const Vec3& p0, const Vec3& 
       if (x.d > best.d) best = peak_at(x);
     }
   }
-  std::array<Peak, 2 * K> found{};  // the brackets', the hidden ones' (below), the hint's
+  // The brackets', the hidden ones' (below), the hint's: entries below n_found only, in a buffer
+  // reused across calls (initialising its 16 peaks cost 0.7% of a relaxation).
+  thread_local std::array<Peak, 2 * K> found;
   int n_found = 0;
   auto add_found = [&](const Peak& p) {
     if (p.d > best.d) best = p;
@@ -324,7 +332,7 @@ int interior_max(const NearWall& wall, int segment, const Vec3& p0, const Vec3& 
   const double L = wall.slope_bound(segment, p0, p1) * e.norm(), Lh = 0.5 * L;
   if (std::max({best.d, d0, d1}) > near_level || 0.5 * (d0 + mid.d + Lh) > near_level ||
       0.5 * (mid.d + d1 + Lh) > near_level) {
-    std::array<Sample, K + 1> v{};
+    std::array<Sample, K + 1> v;
     v[0] = first;
     v[K] = last;
     for (int k = 1; k < K; ++k) v[k] = k == K / 2 ? mid : at(static_cast<double>(k) / K);
@@ -357,7 +365,7 @@ int interior_max(const NearWall& wall, int segment, const Vec3& p0, const Vec3& 
       int k;
       double upper;
     };
-    std::array<Bracket, K> brackets{};
+    std::array<Bracket, K> brackets;
     int count = 0;
     for (int k = 0; k < K; ++k)
       if (v[k].m > 0 && v[k + 1].m < 0)
@@ -379,7 +387,7 @@ int interior_max(const NearWall& wall, int segment, const Vec3& p0, const Vec3& 
       Sample lo, hi;
       int depth;
     };
-    std::array<Span, 2 * kHiddenDepth + 2> stack{};
+    std::array<Span, 2 * kHiddenDepth + 2> stack;
     auto creased = [](const Sample& lo, const Sample& hi) {
       const double w = hi.s - lo.s, tol = 1e-12 + 1e-9 * (std::abs(lo.m) + std::abs(hi.m)) * w;
       return hi.d < lo.d + lo.m * w - tol || lo.d < hi.d - hi.m * w - tol;
@@ -449,7 +457,7 @@ int joint_hood(const Problem& pb, int a) { return std::min(a, pb.n - 1); }
 // Joint a's wall value and gradient at P, through its neighbourhood (joint_hood), which must be
 // prepared for P.
 void eval_joint(const Problem& pb, const NearWall& wall, const std::vector<Vec3>& P, WallState& ws, int a) {
-  ws.joint_d[a] = wall.evaluate(P[pb.f + a], &ws.joint_g[a], joint_hood(pb, a));
+  ws.joint_d[a] = wall.evaluate(P[pb.f + a], &ws.joint_g[a], joint_hood(pb, a), &ws.joint_feature[a]);
 }
 
 // Segment a's entries of ws (its interior search), from its joints' values in ws, already
@@ -496,6 +504,7 @@ void eval_walls(const Problem& pb, const NearWall& wall, const std::vector<Vec3>
   const int n = pb.n, f = pb.f;
   ws.joint_d.resize(n + 1);
   ws.joint_g.resize(n + 1);
+  ws.joint_feature.resize(n + 1);
   ws.seg_s.resize(n);
   ws.seg_d.resize(n);
   ws.seg_g.resize(n);
@@ -541,6 +550,9 @@ Vec3 chord(const Problem& pb, const std::vector<Vec3>& P, const Mat3& R, int i) 
 enum Kind { kW = 0, kS = 1, kS2 = 2, kS3 = 3, kT = 4, kKinds = 5 };  // kS2 + x: extra crease x
 bool is_segment_kind(int k) { return k == kS || k == kS2 || k == kS3; }
 constexpr int kBlock = 4;  // p_j (3) + multiplier of the length of segment j-1
+// Where the unknowns of block b sit: its position, then its length multiplier.
+constexpr int pos_index(int b, int x) { return kBlock * b + x; }
+constexpr int nu_index(int b) { return kBlock * b + 3; }
 
 struct Con {
   std::array<Vec3, 3> a;  // gradient on blocks a-2, a-1, a
@@ -582,21 +594,21 @@ class Solver {
     for (int b = 0; b < n; ++b) {
       for (int y = 0; y < 3; ++y)
         for (int c = std::max(0, b - 2); c <= b; ++c)
-          for (int x = 0; x < (c == b ? y + 1 : 3); ++x) e.emplace_back(kBlock * c + x, kBlock * b + y);
-      const int col = kBlock * b + 3;
+          for (int x = 0; x < (c == b ? y + 1 : 3); ++x) e.emplace_back(pos_index(c, x), pos_index(b, y));
+      const int col = nu_index(b);
       for (int c = std::max(0, b - 1); c <= b; ++c)
-        for (int x = 0; x < 3; ++x) e.emplace_back(kBlock * c + x, col);
+        for (int x = 0; x < 3; ++x) e.emplace_back(pos_index(c, x), col);
       e.emplace_back(col, col);
     }
     kkt_ = std::make_unique<detail::KktSystem>(size_, std::move(e));
-    // The 3x3 position blocks' slots, (b - d, b) at b * 3 + d: assembly adds to them directly.
+    // The 3x3 position blocks' slots, (b - d, b) at b * 3 + d (store_position_blocks, add_block).
     block_slots_.assign(static_cast<std::size_t>(3 * n), {});
     for (int b = 0; b < n; ++b)
       for (int d = 0; d <= 2 && d <= b; ++d)
         for (int x = 0; x < 3; ++x)
           for (int y = 0; y < 3; ++y)
             block_slots_[static_cast<std::size_t>(3 * b + d)][static_cast<std::size_t>(3 * x + y)] =
-                kkt_->slot(kBlock * (b - d) + x, kBlock * b + y);
+                kkt_->slot(pos_index(b - d, x), pos_index(b, y));
     h_scale_ = (pb.k + pb.kh * pb.l * pb.l) / (pb.l * pb.l);
     e_scale_ = h_scale_ * pb.l * pb.l;  // N*mm: energy / barrier parameter scale
     eps_ = 1e-10 * h_scale_;
@@ -780,7 +792,12 @@ class Solver {
         for (int ls = 0; ls < o_.max_line_search_steps; ++ls, alpha = next_alpha > 0 ? next_alpha : 0.5 * alpha) {
           next_alpha = 0;
           make_trial(P, alpha, trial);
-          exact_energy(pb_, trial, true, es_t);
+          // A probe of walls alone needs no energy of a trial it may reject.
+          bool energy_done = false;
+          if (probe_.empty() || std::any_of(probe_.begin(), probe_.end(), [](const auto& kb) { return kb.first == kT; })) {
+            exact_energy(pb_, trial, true, es_t);
+            energy_done = true;
+          }
           if (!probe_.empty()) {
             bool failing = false;
             const double a_probe = probe_step(trial, es_t, ws_t, ws, alpha, ftb, failing);
@@ -795,6 +812,7 @@ class Solver {
               continue;
             }
           }
+          if (!energy_done) exact_energy(pb_, trial, true, es_t);
           eval_trial_walls(trial, ws_t);
           if (!admissible(es_t, ws_t)) {
             if (debug_)
@@ -882,7 +900,7 @@ class Solver {
               Con& c = cons_[k][b];
               if (c.present && !c.penalty) c.z += a_z * (z_plus[k * n + b] - c.z);
             }
-          for (int b = 0; b < n; ++b) nu_[b] = sol_[kBlock * b + 3];
+          for (int b = 0; b < n; ++b) nu_[b] = sol_[nu_index(b)];
         } else if (feasible && move <= 10 * step_tol_) {
           // No acceptable step although the model's is tiny: a KKT point of this barrier problem
           // to rounding (merit changes at the noise level of its many log terms).
@@ -962,7 +980,7 @@ class Solver {
     move = 0, slope = 0;
     step_.resize(n);
     for (int b = 0; b < n; ++b) {
-      step_[b] = Vec3(sol_[kBlock * b], sol_[kBlock * b + 1], sol_[kBlock * b + 2]);
+      step_[b] = Vec3(sol_[pos_index(b, 0)], sol_[pos_index(b, 1)], sol_[pos_index(b, 2)]);
       move = std::max(move, step_[b].norm());
       slope += grad_[b].dot(step_[b]);
     }
@@ -985,7 +1003,7 @@ class Solver {
     const double extra = stiffness * (move / length - 1);
     auto add_damping = [&](double d) {
       for (int b = 0; b < n; ++b)
-        for (int x = 0; x < 3; ++x) kkt_->at(kBlock * b + x, kBlock * b + x) += d;
+        for (int x = 0; x < 3; ++x) kkt_->at(pos_index(b, x), pos_index(b, x)) += d;
     };
     add_damping(extra);
     ++factorizations_;
@@ -1195,7 +1213,7 @@ class Solver {
       auto curved = [&](const Con& c) { return !c.penalty && c.z > z_min && c.v - pb_.r >= -curvature_depth_; };
       Con& cw = cons_[kW][b];
       cw.has_hess = curved(cw);
-      if (cw.has_hess) cw.hess = psd(wall_.hessian(P[j], joint_hood(pb_, b + 1)));
+      if (cw.has_hess) cw.hess = psd(wall_.hessian(P[j], joint_hood(pb_, b + 1), ws.joint_feature[b + 1]));
       for (int k : {kS, kS2, kS3}) {
         Con& cs = cons_[k][b];
         cs.has_hess = cs.present && curved(cs);
@@ -1363,9 +1381,35 @@ class Solver {
     return std::max(dual / (h_scale_ * pb_.l), compl_err / e_scale_);
   }
 
-  void addH(int ba, int bb, const Mat3& M) { add_block(*kkt_, ba, bb, M); }
-  // Block (ba, bb) of the positions += M in `K`, kkt_ or kkt_projection_ (the same pattern, so
-  // the same slots).
+  // The position blocks of kkt_ as assemble() sums them: dense 3x3 blocks, (b - d, b) at
+  // 3 b + d, written into the matrix once at the end (store_position_blocks). Each entry is the
+  // same sum, in the same order, as added into the matrix term by term, at a fraction of the
+  // cost (no slot lookup per term, no clearing of the matrix).
+  void addH(int ba, int bb, const Mat3& M) {
+    if (ba < 0 || bb < 0) return;
+    if (ba > bb) position_blocks_[static_cast<std::size_t>(3 * ba + (ba - bb))] += M.transpose();
+    else position_blocks_[static_cast<std::size_t>(3 * bb + (bb - ba))] += M;
+  }
+  // addH of s I: only the diagonal of the block (adding the zeros elsewhere changes no value).
+  void add_diagonal(int ba, int bb, double s) {
+    if (ba < 0 || bb < 0) return;
+    const int lo = std::min(ba, bb), hi = std::max(ba, bb);
+    Mat3& B = position_blocks_[static_cast<std::size_t>(3 * hi + (hi - lo))];
+    for (int x = 0; x < 3; ++x) B(x, x) += s;
+  }
+  // Every position slot of kkt_ from position_blocks_ (the upper triangle of diagonal blocks).
+  void store_position_blocks() {
+    double* values = kkt_->values();
+    for (int b = 0; b < pb_.n; ++b)
+      for (int d = 0; d <= 2 && d <= b; ++d) {
+        const auto& slots = block_slots_[static_cast<std::size_t>(3 * b + d)];
+        const Mat3& B = position_blocks_[static_cast<std::size_t>(3 * b + d)];
+        for (int x = 0; x < 3; ++x)
+          for (int y = d == 0 ? x : 0; y < 3; ++y) values[slots[static_cast<std::size_t>(3 * x + y)]] = B(x, y);
+      }
+  }
+  // Block (ba, bb) of the positions += M in `K`, directly (the projection's kkt_projection_, on
+  // kkt_'s pattern and slots; kkt_'s own go through addH).
   void add_block(detail::KktSystem& K, int ba, int bb, const Mat3& M) {
     if (ba < 0 || bb < 0) return;
     if (ba > bb) {
@@ -1395,7 +1439,9 @@ class Solver {
   // chord_terms_ of P.
   void assemble(const std::vector<Vec3>& P, const ExactState& es, double tau) {
     const int n = pb_.n, f = pb_.f;
-    kkt_->clear_values();
+    // Every slot of kkt_ is written below (position blocks by store_position_blocks, the length
+    // columns by assignment), so nothing is cleared.
+    position_blocks_.assign(static_cast<std::size_t>(3 * n), Mat3::Zero());
     rhs_.assign(size_, 0.0);
     shift_.assign(size_, 0.0);
     grad_.assign(n, Vec3::Zero());
@@ -1426,9 +1472,10 @@ class Solver {
       if (bend_curvature)
         for (int a = 0; a < 3; ++a)
           for (int b = a; b < 3; ++b)
-            if (blk[a] >= 0 && blk[b] >= 0)
-              addH(blk[a], blk[b],
-                   straight ? Mat3(Mat3::Identity() * ((w * c[a]) * c[b])) : Mat3(w * C[a].transpose() * C[b]));
+            if (blk[a] >= 0 && blk[b] >= 0) {
+              if (straight) add_diagonal(blk[a], blk[b], (w * c[a]) * c[b]);
+              else addH(blk[a], blk[b], Mat3(w * C[a].transpose() * C[b]));
+            }
     }
     // Length constraints: their curvature nu / l under tension and under compression. Dropping
     // the compressed ones (a psd model) makes Newton linearly convergent on a wire pushed along a
@@ -1436,18 +1483,19 @@ class Solver {
     // retry).
     for (int b = 0; b < n; ++b) {
       const double w = nu_[b] / pb_.l;
-      addH(b, b, Mat3::Identity() * (w + tau));
+      add_diagonal(b, b, w + tau);
       if (w != 0 && b >= 1) {
-        addH(b - 1, b - 1, Mat3::Identity() * w);
-        addH(b - 1, b, -Mat3::Identity() * w);
+        add_diagonal(b - 1, b - 1, w);
+        add_diagonal(b - 1, b, -w);
       }
       const int j = f + 1 + b;
       const Vec3 e = P[j] - P[j - 1];
       const Vec3 t = e / pb_.l;
-      const int col = kBlock * b + 3;
+      const int col = nu_index(b);
+      // (0 - t, not -t: a zero stays +0 as when it was subtracted from the cleared slot.)
       for (int x = 0; x < 3; ++x) {
-        kkt_->at(kBlock * b + x, col) += t(x);
-        if (b >= 1) kkt_->at(kBlock * (b - 1) + x, col) -= t(x);
+        kkt_->at(pos_index(b, x), col) = t(x);
+        if (b >= 1) kkt_->at(pos_index(b - 1, x), col) = 0.0 - t(x);
       }
       kkt_->at(col, col) = -eps_;
       shift_[col] = eps_;
@@ -1492,7 +1540,8 @@ class Solver {
         }
       }
     for (int b = 0; b < n; ++b)
-      for (int x = 0; x < 3; ++x) rhs_[kBlock * b + x] = -grad_[b](x);
+      for (int x = 0; x < 3; ++x) rhs_[pos_index(b, x)] = -grad_[b](x);
+    store_position_blocks();
   }
 
   // x + alpha dx, then second-order corrections with the same factorisation (the constraints of
@@ -1518,7 +1567,7 @@ class Solver {
       rhs.assign(size_, 0.0);
       for (int b = 0; b < n; ++b) {
         const int j = f + 1 + b;
-        rhs[kBlock * b + 3] = -((Q[j] - Q[j - 1]).squaredNorm() - pb_.l * pb_.l) / (2 * pb_.l);
+        rhs[nu_index(b)] = -((Q[j] - Q[j - 1]).squaredNorm() - pb_.l * pb_.l) / (2 * pb_.l);
       }
       bool any = false;
       const double w_min = 1e-2 * h_scale_;
@@ -1547,12 +1596,12 @@ class Solver {
           if (is_segment_kind(k) && delta < 0) continue;
           for (int q = 0; q < 3; ++q)
             if (b - 2 + q >= 0)
-              for (int x = 0; x < 3; ++x) rhs[kBlock * (b - 2 + q) + x] -= w * delta * c.a[q](x);
+              for (int x = 0; x < 3; ++x) rhs[pos_index(b - 2 + q, x)] -= w * delta * c.a[q](x);
           any = true;
         }
       if (any) {
         kkt_->solve(rhs, corr_, shift_, 0);
-        for (int b = 0; b < n; ++b) Q[f + 1 + b] += Vec3(corr_[kBlock * b], corr_[kBlock * b + 1], corr_[kBlock * b + 2]);
+        for (int b = 0; b < n; ++b) Q[f + 1 + b] += Vec3(corr_[pos_index(b, 0)], corr_[pos_index(b, 1)], corr_[pos_index(b, 2)]);
         reproject(Q, T);
         Q.swap(T);
       }
@@ -1599,7 +1648,7 @@ class Solver {
       for (int q = 0; q < 3; ++q) {
         const int bq = b - 2 + q;
         if (bq < 0) continue;
-        for (int x = 0; x < 3; ++x) rhs[kBlock * bq + x] -= W * excess * a[q](x);
+        for (int x = 0; x < 3; ++x) rhs[pos_index(bq, x)] -= W * excess * a[q](x);
         for (int q2 = q; q2 < 3; ++q2) add_block(*kkt_projection_, bq, b - 2 + q2, W * a[q] * a[q2].transpose());
       }
       any = true;
@@ -1643,7 +1692,7 @@ class Solver {
     if (!kkt_projection_->factorize()) return false;
     kkt_projection_->solve(rhs, corr_, shift_, 0);
     std::vector<Vec3> Q = T;
-    for (int b = 0; b < n; ++b) Q[f + 1 + b] += Vec3(corr_[kBlock * b], corr_[kBlock * b + 1], corr_[kBlock * b + 2]);
+    for (int b = 0; b < n; ++b) Q[f + 1 + b] += Vec3(corr_[pos_index(b, 0)], corr_[pos_index(b, 1)], corr_[pos_index(b, 2)]);
     reproject(Q, T);
     exact_energy(pb_, T, true, es_t);
     eval_trial_walls(T, ws_t);
@@ -1785,7 +1834,8 @@ class Solver {
   std::vector<double> trial_rhs_;
   std::unique_ptr<detail::KktSystem> kkt_, kkt_projection_;  // in this order: the twin goes first
   std::vector<std::pair<int, int>> probe_;  // (kind, block): probe_step
-  std::vector<std::array<int, 9>> block_slots_;  // add_block's slots, in kkt_ and kkt_projection_ alike
+  std::vector<std::array<int, 9>> block_slots_;
+  std::vector<Mat3> position_blocks_;  // assemble's sums (addH)  // add_block's slots, in kkt_ and kkt_projection_ alike
   std::array<std::vector<Con>, kKinds> cons_;
   std::array<double, kKinds> nominal_{}, tolerance_{};
   std::vector<double> seg_bound_;

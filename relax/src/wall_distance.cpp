@@ -14,6 +14,7 @@
 #include <deque>
 #include <limits>
 #include <memory>
+#include <stdexcept>
 #include <utility>
 #include <vector>
 
@@ -61,11 +62,12 @@ void WallDistance::gather(const Eigen::Vector3d& centre_mm, double /*radius_mm*/
 }
 
 double WallDistance::evaluate_near_wall_in(const WallNeighbourhood& /*hood*/, const Eigen::Vector3d& p,
-                                           Eigen::Vector3d* gradient, double depth_mm) const {
+                                           Eigen::Vector3d* gradient, double depth_mm, int* feature) const {
+  if (feature) *feature = -1;
   return evaluate_near_wall(p, gradient, depth_mm);
 }
 
-Eigen::Matrix3d WallDistance::hessian_in(const WallNeighbourhood& /*hood*/, const Eigen::Vector3d& p) const {
+Eigen::Matrix3d WallDistance::hessian_in(const WallNeighbourhood& /*hood*/, const Eigen::Vector3d& p, int /*feature*/) const {
   return hessian(p);
 }
 
@@ -600,10 +602,15 @@ struct CenterlineWallDistance::Impl {
     double dist = 0;
     double radius = 0;
     Eigen::Vector3d diff{0, 0, 0};
-    Eigen::Vector3d axis{0, 0, 0};  // unit segment direction when the nearest point is interior
     Eigen::Vector3d radius_gradient{0, 0, 0};  // d radius / d p (a tapering segment, interior)
-    bool interior = false;
+    int segment = -1;
+    bool interior = false;  // the nearest axis point lies inside the segment
   };
+
+  // The parameter of the axis point nearest p.
+  static double nearest_parameter(const Segment& g, const Eigen::Vector3d& p) {
+    return std::clamp((p - g.a).dot(g.e) * g.inv_len2, 0.0, 1.0);
+  }
 
   struct Best {
     double value = std::numeric_limits<double>::infinity();
@@ -615,13 +622,17 @@ struct CenterlineWallDistance::Impl {
     // Segment i's value at p, kept when it beats the best. The square root is skipped when even
     // the segment's largest radius cannot win; with a margin, so that a tie is never skipped by
     // rounding (that would make the answer depend on the order of the scan).
-    void consider(const Segment& g, int i, const Eigen::Vector3d& p) {
-      const double t_i = std::clamp((p - g.a).dot(g.e) * g.inv_len2, 0.0, 1.0);
+    // True when it is kept.
+    bool consider(const Segment& g, int i, const Eigen::Vector3d& p) {
+      const double t_i = nearest_parameter(g, p);
       const double d2 = (p - g.a - t_i * g.e).squaredNorm();
       const double bound = value + g.r_max;
-      if (bound < 0 || (std::isfinite(bound) && d2 > bound * bound * (1 + 1e-12) + 1e-300)) return;
+      // (No best yet: bound is +inf and the test passes.)
+      if (bound < 0 || d2 > bound * bound * (1 + 1e-12) + 1e-300) return false;
       const double f = std::sqrt(d2) - (g.r0 + t_i * (g.r1 - g.r0));
-      if (beaten_by(f, i)) value = f, segment = i, t = t_i;
+      if (!beaten_by(f, i)) return false;
+      value = f, segment = i, t = t_i;
+      return true;
     }
   };
 
@@ -631,16 +642,15 @@ struct CenterlineWallDistance::Impl {
     out.dist = out.diff.norm();
     out.radius = (1 - b.t) * g.r0 + b.t * g.r1;
     out.value = b.value;
+    out.segment = b.segment;
     out.interior = b.t > 0 && b.t < 1 && g.inv_len2 > 0;
-    if (out.interior) {
-      out.axis = g.e * std::sqrt(g.inv_len2);
-      out.radius_gradient = (g.r1 - g.r0) * g.inv_len2 * g.e;
-    }
+    if (out.interior) out.radius_gradient = (g.r1 - g.r0) * g.inv_len2 * g.e;
   }
 
   void nearest(const Eigen::Vector3d& p, Near& out) const { finish(p, nearest_segment(p), out); }
-  Best nearest_in(const WallNeighbourhood& hood, const Eigen::Vector3d& p) const;
-  static Eigen::Matrix3d hessian_of(const Near& n);
+  Best nearest_in(const WallNeighbourhood& hood, const Eigen::Vector3d& p,
+                  double stop_below = -std::numeric_limits<double>::infinity()) const;
+  Eigen::Matrix3d hessian_of(const Near& n) const;
 
   static double value_of(const Near& n, Eigen::Vector3d* gradient) {
     // The radius term: the interpolated radius varies with the nearest axis point's parameter
@@ -697,7 +707,7 @@ struct CenterlineWallDistance::Impl {
   template <class Skip, class Leaf>
   void walk(const Eigen::Vector3d& p, bool nearer_first, Skip&& skip, Leaf&& leaf) const {
     if (nodes.empty()) return;
-    std::array<int, 128> stack{};
+    std::array<int, 128> stack;
     int top = 0;
     stack[top++] = 0;
     auto lower = [&](int id) { return lower_bound(nodes[static_cast<std::size_t>(id)], p); };
@@ -856,46 +866,68 @@ void CenterlineWallDistance::gather(const Eigen::Vector3d& c, double radius_mm, 
 
 // The hood's candidates in order of their value at its centre: a query at distance t from it stops
 // at the first whose value there, less L t, exceeds the best found (same answer as the global
-// search; the caller checks that the hood covers p).
+// search; the caller checks that the hood covers p), or once the best is below `stop_below` (a
+// caller that clamps there needs no more).
 CenterlineWallDistance::Impl::Best CenterlineWallDistance::Impl::nearest_in(const WallNeighbourhood& hood,
-                                                                            const Eigen::Vector3d& p) const {
+                                                                            const Eigen::Vector3d& p,
+                                                                            double stop_below) const {
   Best best;
   const double reach = hood.key_slope * (p - hood.centre_mm).norm() * (1 + 1e-9) + 1e-9;
   for (std::size_t k = 0; k < hood.items.size(); ++k) {
     if (hood.keys_mm[k] - reach > best.value) break;
-    best.consider(segments[hood.items[k]], hood.items[k], p);
+    if (best.consider(segments[hood.items[k]], hood.items[k], p) && best.value < stop_below) break;
   }
   return best;
 }
 
 double CenterlineWallDistance::evaluate_near_wall_in(const WallNeighbourhood& hood, const Eigen::Vector3d& p,
-                                                     Eigen::Vector3d* gradient, double depth_mm) const {
+                                                     Eigen::Vector3d* gradient, double depth_mm, int* feature) const {
+  if (feature) *feature = -1;
   if (!hood.covers(p)) return evaluate_near_wall(p, gradient, depth_mm);
   Impl::Near n;
-  impl_->finish(p, impl_->nearest_in(hood, p), n);
+  const Impl::Best best = impl_->nearest_in(hood, p, -depth_mm);
+  // Below -depth the search may have stopped before the nearest segment.
+  if (feature && !(best.value < -depth_mm)) *feature = best.segment;
+  impl_->finish(p, best, n);
   return clamp_to_depth(Impl::value_of(n, gradient), gradient, depth_mm);
 }
 
 // Distance to a line (nearest point inside a segment) or to a point (a node).
-Eigen::Matrix3d CenterlineWallDistance::Impl::hessian_of(const Near& n) {
+Eigen::Matrix3d CenterlineWallDistance::Impl::hessian_of(const Near& n) const {
   if (n.dist < 1e-9) return Eigen::Matrix3d::Zero();
   const Eigen::Vector3d g = n.diff / n.dist;
   Eigen::Matrix3d H = Eigen::Matrix3d::Identity() - g * g.transpose();
-  if (n.interior) H -= n.axis * n.axis.transpose();
+  if (n.interior) {
+    // The unit axis, here rather than in finish(): only a Hessian needs it.
+    const Segment& s = segments[static_cast<std::size_t>(n.segment)];
+    const Eigen::Vector3d axis = s.e * std::sqrt(s.inv_len2);
+    H -= axis * axis.transpose();
+  }
   return H / n.dist;
 }
 
 Eigen::Matrix3d CenterlineWallDistance::hessian(const Eigen::Vector3d& p) const {
   Impl::Near n;
   impl_->nearest(p, n);
-  return Impl::hessian_of(n);
+  return impl_->hessian_of(n);
 }
 
-Eigen::Matrix3d CenterlineWallDistance::hessian_in(const WallNeighbourhood& hood, const Eigen::Vector3d& p) const {
-  if (!hood.covers(p)) return hessian(p);
+Eigen::Matrix3d CenterlineWallDistance::hessian_in(const WallNeighbourhood& hood, const Eigen::Vector3d& p,
+                                                   int feature) const {
   Impl::Near n;
+  if (feature >= 0) {
+    if (feature >= static_cast<int>(impl_->segments.size()))
+      throw std::invalid_argument("CenterlineWallDistance::hessian_in: feature is not a segment index");
+    // The nearest segment, known: only where on it (as the search computed it).
+    Impl::Best best;
+    best.segment = feature;
+    best.t = Impl::nearest_parameter(impl_->segments[static_cast<std::size_t>(feature)], p);
+    impl_->finish(p, best, n);
+    return impl_->hessian_of(n);
+  }
+  if (!hood.covers(p)) return hessian(p);
   impl_->finish(p, impl_->nearest_in(hood, p), n);
-  return Impl::hessian_of(n);
+  return impl_->hessian_of(n);
 }
 
 }  // namespace gwsim::relax

@@ -422,7 +422,7 @@ TEST(Relax, CenterlineNeighbourhoodAnswersAsTheWholeTube) {
                                                    segmentation::TubeModel{{cone}}};
   std::mt19937 rng(5);
   std::uniform_real_distribution<double> u(0.0, 1.0);
-  int covered = 0, candidates = 0, hoods = 0;
+  int covered = 0, candidates = 0, hoods = 0, with_feature = 0, unclamped_without = 0;
   for (const auto& tube : tubes) {
     const relax::CenterlineWallDistance wall(tube.centerline());
     Vector3d lo, hi;
@@ -462,10 +462,23 @@ TEST(Relax, CenterlineNeighbourhoodAnswersAsTheWholeTube) {
         ASSERT_EQ(d_hood, d_all) << p.transpose() << " in ball " << centre.transpose() << " r " << radius;
         ASSERT_EQ(g_hood, g_all) << p.transpose();
         ASSERT_EQ(wall.hessian_in(hood, p), wall.hessian(p)) << p.transpose();
+        // The nearest segment a query reports: the Hessian at that point without a search.
+        int feature = -2;
+        Vector3d g_feature;
+        ASSERT_EQ(wall.evaluate_near_wall_in(hood, p, &g_feature, depth, &feature), d_all);
+        ASSERT_EQ(g_feature, g_all);
+        ASSERT_GE(feature, -1);
+        if (feature >= 0) ++with_feature;
+        if (feature < 0 && d_all > -depth && hood.covers(p)) ++unclamped_without;
+        ASSERT_EQ(wall.hessian_in(hood, p, feature), wall.hessian(p)) << p.transpose();
       }
     }
+    EXPECT_THROW(wall.hessian_in(hood, lo, static_cast<int>(tube.centerline().nodes.size()) + 5), std::invalid_argument);
   }
   EXPECT_GT(covered, 20000);
+  // Every query inside its ball and above -depth names its segment.
+  EXPECT_GT(with_feature, 15000);
+  EXPECT_EQ(unclamped_without, 0);
   // Candidates are few (the point of a neighbourhood), not the whole tube.
   EXPECT_LT(candidates / hoods, 60);
   const auto plain = relax::CallableWallDistance::from_value([](const Vector3d& p) { return p.norm() - 3; });
@@ -473,6 +486,9 @@ TEST(Relax, CenterlineNeighbourhoodAnswersAsTheWholeTube) {
   plain.gather(Vector3d::Zero(), 1.0, none);
   EXPECT_FALSE(none.covers(Vector3d::Zero()));
   EXPECT_EQ(plain.evaluate_near_wall_in(none, Vector3d(1, 0, 0), nullptr, 5.0), -2.0);
+  int feature = 7;
+  EXPECT_EQ(plain.evaluate_near_wall_in(none, Vector3d(1, 0, 0), nullptr, 5.0, &feature), -2.0);
+  EXPECT_EQ(feature, -1);
 }
 
 TEST(Relax, CenterlineWallDistanceGradientFollowsATaper) {

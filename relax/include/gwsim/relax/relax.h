@@ -201,15 +201,19 @@ class WallDistance {
                       const WallNeighbourhood* nearby = nullptr) const;
   /// evaluate_near_wall, answered from `hood` when it covers `p_mm`: the same value and gradient,
   /// bit for bit, only cheaper. Points it does not cover take evaluate_near_wall.
+  /// `feature`, when not null, gets what the implementation found nearest `p_mm` (a tube's
+  /// segment), for hessian_in at the same point without a second search; -1 when it has nothing
+  /// to offer (the default).
   virtual double evaluate_near_wall_in(const WallNeighbourhood& hood, const Eigen::Vector3d& p_mm,
-                                       Eigen::Vector3d* gradient, double depth_mm) const;
+                                       Eigen::Vector3d* gradient, double depth_mm, int* feature = nullptr) const;
   /// Hessian of the signed distance at `p_mm` (1/mm): the wall's curvature, used to weight
   /// contact forces in the Newton model. Default: central differences of the gradient with a
   /// 1e-4 mm step; override when a closed form is at hand.
   virtual Eigen::Matrix3d hessian(const Eigen::Vector3d& p_mm) const;
   /// hessian(), answered from `hood` when it covers `p_mm` (the same matrix, bit for bit).
+  /// `feature`: -1, or what evaluate_near_wall_in reported at this same `p_mm` (then no search).
   /// Default: hessian().
-  virtual Eigen::Matrix3d hessian_in(const WallNeighbourhood& hood, const Eigen::Vector3d& p_mm) const;
+  virtual Eigen::Matrix3d hessian_in(const WallNeighbourhood& hood, const Eigen::Vector3d& p_mm, int feature = -1) const;
   /// How deep inside the lumen (mm below the wall) the relaxation's Newton model still takes this
   /// wall's curvature: deeper constraints carry only the barrier's small forces, and their
   /// curvature term leaves the model's steps almost unchanged. Default: everywhere (infinity),
@@ -306,11 +310,14 @@ class CenterlineWallDistance final : public WallDistance {
   /// (from its nearest segment along the polyline).
   void gather(const Eigen::Vector3d& centre_mm, double radius_mm, WallNeighbourhood& hood,
               const WallNeighbourhood* nearby = nullptr) const override;
+  /// `feature`: the nearest segment's index (-1 where the value is clamped to -depth_mm: the
+  /// search stops at the first segment below it).
   double evaluate_near_wall_in(const WallNeighbourhood& hood, const Eigen::Vector3d& p_mm, Eigen::Vector3d* gradient,
-                               double depth_mm) const override;
+                               double depth_mm, int* feature = nullptr) const override;
   /// Closed form: (I - g g^T - a a^T) / |p - c| near a segment (axis a), without a a^T near a node.
   Eigen::Matrix3d hessian(const Eigen::Vector3d& p_mm) const override;
-  Eigen::Matrix3d hessian_in(const WallNeighbourhood& hood, const Eigen::Vector3d& p_mm) const override;
+  /// Throws std::invalid_argument for a `feature` that is not a segment index.
+  Eigen::Matrix3d hessian_in(const WallNeighbourhood& hood, const Eigen::Vector3d& p_mm, int feature = -1) const override;
 
  private:
   struct Impl;
