@@ -126,10 +126,11 @@ double CallableWallDistance::evaluate(const Eigen::Vector3d& p, Eigen::Vector3d*
 // listed from its coarse cell's list, which holds all of its candidates (those within D_c + 2 e_c
 // of the fine centre lie within D_p + 2 e_p of the coarse one, as |c - c_p| <= e_p - e_c and
 // D_c <= D_p + |c - c_p|); until it has been queried a few times its queries take the coarse
-// list (answering()). Either list gives the same answer. Cells whose lists would be very long
-// (far inside a wide lumen) keep using the tree, or, for evaluate_near_wall, answer -depth when
-// all their points are deeper. The contents of a cell are a pure function of the cell, so
-// answers do not depend on the order of the queries.
+// list (answering()). Either list gives the same answer, bit for bit. Coarse cells whose lists
+// would be very long (far inside a wide lumen) keep using the tree, and so do their fine cells
+// (the tree's rounding is its own), or, for evaluate_near_wall, answer -depth when all their
+// points are deeper. The contents of a cell are a pure function of the cell, so answers do not
+// depend on the order of the queries.
 struct MeshWallDistance::Impl {
   geometry::SurfaceDistance surface;
   std::vector<Eigen::Vector3d> vertices;
@@ -433,8 +434,7 @@ struct MeshWallDistance::Impl {
     }
   }
 
-  // The cell's list from the bins (a coarse cell's; a fine cell's when its coarse cell keeps
-  // none), or the tree when the cell is too far from the wall.
+  // A coarse cell's list from the bins, or the tree when the cell is too far from the wall.
   void list_from_bins(Cell& cell) const {
     if (too_far(cell)) {
       cell.count = -2;
@@ -445,15 +445,20 @@ struct MeshWallDistance::Impl {
   }
 
   // A fine cell's centre distance and list: the faces of its coarse cell's within its radius (see
-  // Impl), or from the bins when the coarse cell keeps none.
+  // Impl), or the tree when the coarse cell answers from the tree. A fine cell answers as its
+  // coarse cell did before it was listed: a scan of either list finds the same face and point,
+  // but the tree computes them its own way, and a point whose answer came from the tree at one
+  // query and from a list at another (its fine cell listed from the bins meanwhile, or, too far,
+  // sent to the tree) got values a rounding apart depending on the queries before it (a
+  // selection sweep's result then depended on how its jobs were spread over threads).
   void list_fine(Cell& cell) const {
     Cell& c = *cell.coarse;
     Eigen::Vector3d point;
     int face = -1;
     closest(cell.centre, c, point, face);  // lists the coarse cell first when it is not yet
     set_centre(cell, point, face);
-    if (too_far(cell) || c.count < 0) {
-      list_from_bins(cell);
+    if (c.count < 0) {
+      cell.count = -2;
       return;
     }
     gathered.clear();

@@ -347,6 +347,42 @@ TEST(Relax, MeshWallDistanceFineCellsAgreeWithTheTreeInAnyOrder) {
   }
 }
 
+TEST(Relax, MeshWallDistanceAnswersAPointAlikeBeforeAndAfterItsCellIsListed) {
+  // A fine cell answers from its coarse cell until its own list is made (at its ninth query):
+  // the same value and gradient, bit for bit, either way, also deep inside, where coarse cells
+  // answer from the tree (a point whose answer came from the tree at one query and from a list
+  // at another got values a rounding apart, and a selection sweep's results depended on how its
+  // jobs were spread over threads).
+  segmentation::TubeBranch wide;  // wide against its mesh's edges: points 8 edges deep and more
+  for (int i = 0; i <= 4; ++i) {
+    wide.axis_mm.push_back(Vector3d(0, 0, 4.0 * i));
+    wide.radius_mm.push_back(6.0);
+  }
+  const segmentation::TubeModel tube{{wide}};
+  const TriangleMesh mesh = test::sdf_tube_mesh(tube, 0.5);
+  Vector3d lo, hi;
+  tube.bounds(lo, hi);
+  std::mt19937 rng(17);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  const relax::MeshWallDistance wall(mesh);
+  int deep = 0, tested = 0;
+  while (tested < 1000) {
+    const Vector3d p = lo + Vector3d(u(rng), u(rng), u(rng)).cwiseProduct(hi - lo);
+    // Around 8 mean edges inside, where coarse cells go over to the tree, and nearer the wall.
+    const double sd = tube.signed_distance(p);
+    if (!(sd < -1.0 && sd > -6.0 && p.z() > 1.0 && p.z() < 15.0)) continue;
+    ++tested;
+    Vector3d g_first, g_later;
+    const double first = wall.evaluate(p, &g_first);
+    double later = first;
+    for (int q = 0; q < 10; ++q) later = wall.evaluate(p, &g_later);
+    ASSERT_EQ(later, first) << p.transpose();
+    ASSERT_EQ(g_later, g_first) << p.transpose();
+    deep += first < -4.0 ? 1 : 0;  // some 8 mean edges or more inside
+  }
+  EXPECT_GT(deep, 100);
+}
+
 TEST(Relax, MeshWallDistanceHessianSpreadsACreaseOverATenthOfAnEdge) {
   // Inside a unit cube (12 triangles, mean edge (2 + sqrt 2) / 3): zero on a face's flat part;
   // on the bisector of an edge, the jump of the gradient across the crease over twice the step.
