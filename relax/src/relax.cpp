@@ -550,9 +550,12 @@ Vec3 chord(const Problem& pb, const std::vector<Vec3>& P, const Mat3& R, int i) 
 enum Kind { kW = 0, kS = 1, kS2 = 2, kS3 = 3, kT = 4, kKinds = 5 };  // kS2 + x: extra crease x
 bool is_segment_kind(int k) { return k == kS || k == kS2 || k == kS3; }
 constexpr int kBlock = 4;  // p_j (3) + multiplier of the length of segment j-1
-// Where the unknowns of block b sit: its position, then its length multiplier.
-constexpr int pos_index(int b, int x) { return kBlock * b + x; }
-constexpr int nu_index(int b) { return kBlock * b + 3; }
+// Where the unknowns of block b sit: its length multiplier first, then its position (block 0: the
+// position first, as its multiplier's segment starts at the fixed joint). The multiplier of
+// segment b couples p_{b-1} and p_b; eliminated between them, after p_{b-1} has given it a pivot
+// of the scale of the Hessian, it leaves 12% less work in the factorisation than after p_b.
+constexpr int pos_index(int b, int x) { return kBlock * b + x + (b >= 1 ? 1 : 0); }
+constexpr int nu_index(int b) { return b >= 1 ? kBlock * b : 3; }
 
 struct Con {
   std::array<Vec3, 3> a;  // gradient on blocks a-2, a-1, a
@@ -591,14 +594,20 @@ class Solver {
     // position block b couples to blocks b - 2 .. b (the bends), length row b to blocks b - 1, b.
     std::vector<std::pair<int, int>> e;
     e.reserve(static_cast<std::size_t>(n) * 31);  // 3 x 6 + (1 + 2 + 3) position, 7 length entries
-    for (int b = 0; b < n; ++b) {
-      for (int y = 0; y < 3; ++y)
-        for (int c = std::max(0, b - 2); c <= b; ++c)
-          for (int x = 0; x < (c == b ? y + 1 : 3); ++x) e.emplace_back(pos_index(c, x), pos_index(b, y));
+    auto length_column = [&](int b) {  // rows p_{b-1} (none for b = 0), or p_0 for b = 0
       const int col = nu_index(b);
-      for (int c = std::max(0, b - 1); c <= b; ++c)
-        for (int x = 0; x < 3; ++x) e.emplace_back(pos_index(c, x), col);
+      for (int x = 0; x < 3; ++x) e.emplace_back(pos_index(b >= 1 ? b - 1 : 0, x), col);
       e.emplace_back(col, col);
+    };
+    for (int b = 0; b < n; ++b) {
+      if (b >= 1) length_column(b);
+      for (int y = 0; y < 3; ++y) {
+        for (int c = std::max(0, b - 2); c < b; ++c)
+          for (int x = 0; x < 3; ++x) e.emplace_back(pos_index(c, x), pos_index(b, y));
+        if (b >= 1) e.emplace_back(nu_index(b), pos_index(b, y));
+        for (int x = 0; x <= y; ++x) e.emplace_back(pos_index(b, x), pos_index(b, y));
+      }
+      if (b == 0) length_column(0);
     }
     kkt_ = std::make_unique<detail::KktSystem>(size_, std::move(e));
     // The 3x3 position blocks' slots, (b - d, b) at b * 3 + d (store_position_blocks, add_block).

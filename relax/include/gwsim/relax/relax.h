@@ -55,9 +55,11 @@
 // WallDistance::curvature_depth_mm of it) and bend curvature + a Levenberg term
 // tau I; A_L = the linearised segment lengths. H may be indefinite (compressed segments): as in
 // IPOPT, tau is raised until the factorisation has the inertia of a Hessian positive definite
-// on the linearised lengths (exactly one negative pivot per length row). Unknowns are interleaved per joint ([p_j, nu_j]) so the
-// matrix is banded along the chain; CHOLMOD factorises it as LDL^T (simplicial, natural order,
-// quasi-definite, symbolic analysis once per call) with one step of iterative refinement.
+// on the linearised lengths (exactly one negative pivot per length row). Unknowns are interleaved
+// per joint ([nu_j, p_j]: the multiplier of segment j, which couples p_{j-1} and p_j, between
+// them; [p_j, nu_j] for the first free joint) so the matrix is banded along the chain; CHOLMOD
+// factorises it as LDL^T (simplicial, natural order, quasi-definite, symbolic analysis once per
+// call) with one step of iterative refinement.
 // mu follows IPOPT's monotone rule: start 1e-4 e_s, e_s = (k + k_h l^2), and once the barrier
 // problem is solved to 10 mu (dual residual and slack * z - mu), or its Newton step is below the
 // step tolerance, or (after a step at this mu) the undamped Newton step would lower the merit by
