@@ -594,7 +594,8 @@ class Solver {
     // position block b couples to blocks b - 2 .. b (the bends), length row b to blocks b - 1, b.
     std::vector<std::pair<int, int>> e;
     e.reserve(static_cast<std::size_t>(n) * 31);  // 3 x 6 + (1 + 2 + 3) position, 7 length entries
-    auto length_column = [&](int b) {  // rows p_{b-1} (none for b = 0), or p_0 for b = 0
+    // Column nu_b: rows p_{b-1} (above it), or p_0 for b = 0 (segment 0 starts at the fixed joint).
+    auto length_column = [&](int b) {
       const int col = nu_index(b);
       for (int x = 0; x < 3; ++x) e.emplace_back(pos_index(b >= 1 ? b - 1 : 0, x), col);
       e.emplace_back(col, col);
@@ -1843,8 +1844,8 @@ class Solver {
   std::vector<double> trial_rhs_;
   std::unique_ptr<detail::KktSystem> kkt_, kkt_projection_;  // in this order: the twin goes first
   std::vector<std::pair<int, int>> probe_;  // (kind, block): probe_step
-  std::vector<std::array<int, 9>> block_slots_;
-  std::vector<Mat3> position_blocks_;  // assemble's sums (addH)  // add_block's slots, in kkt_ and kkt_projection_ alike
+  std::vector<std::array<int, 9>> block_slots_;  // the position blocks' slots, in kkt_ and kkt_projection_ alike
+  std::vector<Mat3> position_blocks_;            // assemble's sums (addH)
   std::array<std::vector<Con>, kKinds> cons_;
   std::array<double, kKinds> nominal_{}, tolerance_{};
   std::vector<double> seg_bound_;

@@ -626,8 +626,7 @@ struct CenterlineWallDistance::Impl {
     bool beaten_by(double f, int i) const { return f < value || (f == value && i < segment); }
     // Segment i's value at p, kept when it beats the best. The square root is skipped when even
     // the segment's largest radius cannot win; with a margin, so that a tie is never skipped by
-    // rounding (that would make the answer depend on the order of the scan).
-    // True when it is kept.
+    // rounding (that would make the answer depend on the order of the scan). True when it is kept.
     bool consider(const Segment& g, int i, const Eigen::Vector3d& p) {
       const double t_i = nearest_parameter(g, p);
       const double d2 = (p - g.a - t_i * g.e).squaredNorm();
@@ -747,7 +746,7 @@ struct CenterlineWallDistance::Impl {
   }
 
   double capsule_value(const Segment& g, const Eigen::Vector3d& p) const {
-    const double t = std::clamp((p - g.a).dot(g.e) * g.inv_len2, 0.0, 1.0);
+    const double t = nearest_parameter(g, p);
     return (p - g.a - t * g.e).norm() - (g.r0 + t * (g.r1 - g.r0));
   }
 

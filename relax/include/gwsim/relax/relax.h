@@ -73,51 +73,47 @@
 // long_step_damping_caps such caps is first solved again with the Levenberg term raised, for that
 // step alone, by q (|dx|_max / cap - 1), q = -grad phi_mu . dx / |dx|^2 the damped model's
 // stiffness along the step: a step along one soft mode of the chain (the wire sliding along the
-// vessel, its bending barely changed) then comes out about the cap long with its stiff
-// components whole, where cutting it to the cap would cut them too (a trust-region step).
-// Every segment of x + alpha dx is first
-// re-laid at length l along its new direction (so a turning stretch of chain moves along arcs,
-// not straight lines), then gets one second-order correction with the same factorisation (the
-// residuals of the strongly weighted constraints at that trial point, none when none misses its
-// linear model; a segment constraint's only towards the wall, as its value at the frozen
-// parameter is below the maximum once that moves along a crease; at a crease that value plus the
-// maximum's rise as the crease shifts along the segment, from the two sides' gradients at the
-// iterate, for shifts up to 1% of the segment) and is re-laid again (lengths
-// exact by construction). A trial is admissible
-// only when every free joint, every free segment (its maximum, found as for S, whether S is in the
-// model or not) and every bend is strictly inside its bound. When an inadmissible trial has a
-// segment's interior maximum past its bound at a parameter where the iterate models no peak, the
-// iterate's segment is searched once more around that parameter (brackets of 1e-3, 4e-3 and 1/16
-// of the segment): a peak there that comes near the wall (above -r - 0.02 l) and that the
-// iterate does not model is one its samples missed (two creases microns apart under one segment
-// of a faceted mesh: the 8 samples bracket both and refine the lower, and every trial, however
-// short, finds the higher past the bound). The iterate's constraints are then built again with it (at most 4
-// times an iterate), and every later evaluation of that segment searches there too. When the
-// constraints an inadmissible trial puts on or past their bound, each modelled as quadratic in the
-// step length (its value and slope at the iterate, its value at the trial), are back at the
-// fraction to the boundary at a step at least half as long, the next trial takes that step (at
-// most 0.95 of this one): a
-// contact the step approaches curves to its bound before its tangent does. That next trial
-// evaluates those bounds first, and while one of them is still on or past its bound (and the rule
-// again keeps at least half of the step) it is shortened the same way without evaluating the rest
-// of the wire (a crawl over a crease fails on one segment for trial after trial); it is also
-// checked for a missed peak there, as above. When the rule keeps less than half of the step (a
-// joint sliding along a curved wall leaves the lumen at second order), the trial is first corrected
-// locally: joint by joint from the fixed end, a joint whose wall value is worse than the linear
-// model predicted is moved on the sphere of radius l around its predecessor along the wall
-// gradient back to the predicted value (no factorisation; lengths stay exact); when a segment's
-// interior maximum is what still reaches past its bound (a crease the step slid over), that pass
-// runs once more, also turning each such segment about its first joint until the peak is back at
-// half the iterate's slack. Only when that trial is still inadmissible is it projected back once
-// or twice (one Newton step on the violated constraints linearised at the trial point,
-// weighted far above the model, refactorised) before the step is halved. Converged when mu is at
-// its floor and the undamped Newton step moves no joint more than the step tolerance, or would
-// lower the energy by less than RelaxOptions::energy_tolerance of it, or the last 5 steps together
-// lowered it by less than a tenth of that (or no step is acceptable and the model's own step is
-// within 10 step tolerances). The result is the
-// lowest-energy feasible iterate, so a start that is already optimal does not come back worse.
-// Inside the lumen the energy of the result never exceeds the start's; contacts end mu / z (about
-// 1e-9 mm) inside their bound.
+// vessel, its bending barely changed) then comes out about the cap long with its stiff components
+// whole, where cutting it to the cap would cut them too (a trust-region step). Every segment of x +
+// alpha dx is first re-laid at length l along its new direction (so a turning stretch of chain
+// moves along arcs, not straight lines), then gets one second-order correction with the same
+// factorisation (the residuals of the strongly weighted constraints at that trial point, none when
+// none misses its linear model; a segment constraint's only towards the wall, as its value at the
+// frozen parameter is below the maximum once that moves along a crease; at a crease that value plus
+// the maximum's rise as the crease shifts along the segment, from the two sides' gradients at the
+// iterate, for shifts up to 1% of the segment) and is re-laid again (lengths exact by
+// construction). A trial is admissible only when every free joint, every free segment (its maximum,
+// found as for S, whether S is in the model or not) and every bend is strictly inside its bound.
+// When an inadmissible trial has a segment's interior maximum past its bound at a parameter where
+// the iterate models no peak, the iterate's segment is searched once more around that parameter
+// (brackets of 1e-3, 4e-3 and 1/16 of the segment): a peak there that comes near the wall (above -r
+// - 0.02 l) and that the iterate does not model is one its samples missed (two creases microns
+// apart under one segment of a faceted mesh: the 8 samples bracket both and refine the lower, and
+// every trial, however short, finds the higher past the bound). The iterate's constraints are then
+// built again with it (at most 4 times an iterate), and every later evaluation of that segment
+// searches there too. When the constraints an inadmissible trial puts on or past their bound, each
+// modelled as quadratic in the step length (its value and slope at the iterate, its value at the
+// trial), are back at the fraction to the boundary at a step at least half as long, the next trial
+// takes that step (at most 0.95 of this one): a contact the step approaches curves to its bound
+// before its tangent does. That next trial evaluates those bounds first, and while one of them is
+// still on or past its bound (and the rule again keeps at least half of the step) it is shortened
+// the same way without evaluating the rest of the wire (a crawl over a crease fails on one segment
+// for trial after trial); it is also checked for a missed peak there, as above. When the rule keeps
+// less than half of the step (a joint sliding along a curved wall leaves the lumen at second
+// order), the trial is first corrected locally: joint by joint from the fixed end, a joint whose
+// wall value is worse than the linear model predicted is moved on the sphere of radius l around its
+// predecessor along the wall gradient back to the predicted value (no factorisation; lengths stay
+// exact); when a segment's interior maximum is what still reaches past its bound (a crease the step
+// slid over), that pass runs once more, also turning each such segment about its first joint until
+// the peak is back at half the iterate's slack. Only when that trial is still inadmissible is it
+// projected back once or twice (one Newton step on the violated constraints linearised at the trial
+// point, weighted far above the model, refactorised) before the step is halved. Converged when mu
+// is at its floor and the undamped Newton step moves no joint more than the step tolerance, or
+// would lower the energy by less than RelaxOptions::energy_tolerance of it, or the last 5 steps
+// together lowered it by less than a tenth of that (or no step is acceptable and the model's own
+// step is within 10 step tolerances). The result is the lowest-energy feasible iterate, so a start
+// that is already optimal does not come back worse. Inside the lumen the energy of the result never
+// exceeds the start's; contacts end mu / z (about 1e-9 mm) inside their bound.
 //
 // Shaped tips: R_i depends on the twist-free frame carried along the whole chain. The Newton
 // model freezes those frames at the current iterate (the frame's holonomy derivative is dense and
